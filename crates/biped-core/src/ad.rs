@@ -1,0 +1,148 @@
+//! Scalar abstraction for automatic differentiation and small generic linear algebra.
+//!
+//! Every physical formula of the crate is written once over [`Scalar`], which `f64` and every
+//! `num-dual` number type (including nested ones such as `Dual3<DualSVec64<6>>`) implement, so
+//! Jacobians and Lie derivatives come out exact. `nalgebra` only provides `RealField` (and thus
+//! `lu()`) for first-level dual numbers, so the solves needed inside generic code are done here by
+//! Gaussian elimination with partial pivoting on the real part.
+
+use nalgebra::{SMatrix, SVector};
+use num_dual::DualNum;
+
+/// A real scalar type the model can be evaluated on: `f64` or a (nested) dual number over `f64`.
+pub trait Scalar: DualNum<Primitive = f64> + Copy + nalgebra::Scalar {
+    /// The `f64` value (real part of a dual number).
+    fn value(&self) -> f64 {
+        self.re()
+    }
+    /// A constant.
+    fn c(x: f64) -> Self {
+        Self::from(x)
+    }
+}
+
+impl<T> Scalar for T where T: DualNum<Primitive = f64> + Copy + nalgebra::Scalar {}
+
+/// Solves `A X = B` by Gaussian elimination with partial pivoting (pivot chosen on the real
+/// part). Returns `None` if a pivot is exactly zero or not finite.
+pub fn solve<T: Scalar, const N: usize, const M: usize>(
+    a: &SMatrix<T, N, N>,
+    b: &SMatrix<T, N, M>,
+) -> Option<SMatrix<T, N, M>> {
+    let mut a = *a;
+    let mut b = *b;
+    for col in 0..N {
+        let mut piv = col;
+        let mut best = a[(col, col)].value().abs();
+        for r in (col + 1)..N {
+            let v = a[(r, col)].value().abs();
+            if v > best {
+                best = v;
+                piv = r;
+            }
+        }
+        if best == 0.0 || !best.is_finite() {
+            return None;
+        }
+        if piv != col {
+            a.swap_rows(col, piv);
+            b.swap_rows(col, piv);
+        }
+        let inv = a[(col, col)].recip();
+        for r in (col + 1)..N {
+            let factor = a[(r, col)] * inv;
+            if factor.value() == 0.0 {
+                continue;
+            }
+            for c in col..N {
+                let v = a[(col, c)];
+                a[(r, c)] -= factor * v;
+            }
+            for c in 0..M {
+                let v = b[(col, c)];
+                b[(r, c)] -= factor * v;
+            }
+        }
+    }
+    for col in (0..N).rev() {
+        let inv = a[(col, col)].recip();
+        for c in 0..M {
+            let mut s = b[(col, c)];
+            for k in (col + 1)..N {
+                s -= a[(col, k)] * b[(k, c)];
+            }
+            b[(col, c)] = s * inv;
+        }
+    }
+    Some(b)
+}
+
+/// Solves `A x = b` for a vector right-hand side.
+pub fn solve_vec<T: Scalar, const N: usize>(
+    a: &SMatrix<T, N, N>,
+    b: &SVector<T, N>,
+) -> Option<SVector<T, N>> {
+    solve::<T, N, 1>(a, b)
+}
+
+/// Determinant by Gaussian elimination with partial pivoting (generic, so its derivative is exact).
+pub fn determinant<T: Scalar, const N: usize>(a: &SMatrix<T, N, N>) -> T {
+    let mut a = *a;
+    let mut det = T::one();
+    for col in 0..N {
+        let mut piv = col;
+        let mut best = a[(col, col)].value().abs();
+        for r in (col + 1)..N {
+            let v = a[(r, col)].value().abs();
+            if v > best {
+                best = v;
+                piv = r;
+            }
+        }
+        if best == 0.0 {
+            return T::zero();
+        }
+        if piv != col {
+            a.swap_rows(col, piv);
+            det = -det;
+        }
+        let p = a[(col, col)];
+        det *= p;
+        let inv = p.recip();
+        for r in (col + 1)..N {
+            let factor = a[(r, col)] * inv;
+            for c in col..N {
+                let v = a[(col, c)];
+                a[(r, c)] -= factor * v;
+            }
+        }
+    }
+    det
+}
+
+/// Real parts of a vector of scalars.
+pub fn values<T: Scalar, const N: usize>(v: &SVector<T, N>) -> SVector<f64, N> {
+    v.map(|x| x.value())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix3, Vector3};
+
+    #[test]
+    fn solve_matches_nalgebra_lu() {
+        let a = Matrix3::new(0.0, 2.0, 1.0, 1.0, 1.0, 0.0, 3.0, 0.5, 4.0);
+        let b = Vector3::new(1.0, -2.0, 0.5);
+        let x = solve_vec(&a, &b).unwrap();
+        let y = a.lu().solve(&b).unwrap();
+        assert!((x - y).norm() < 1e-14);
+        assert!((determinant(&a) - a.determinant()).abs() < 1e-13);
+    }
+
+    #[test]
+    fn singular_matrix_gives_none() {
+        let a = Matrix3::new(1.0, 2.0, 3.0, 2.0, 4.0, 6.0, 0.0, 0.0, 1.0);
+        assert!(solve_vec(&a, &Vector3::new(1.0, 1.0, 1.0)).is_none());
+    }
+}

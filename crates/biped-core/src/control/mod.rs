@@ -1,0 +1,277 @@
+//! The decoupling controller of section III: outputs `v = h(x) = [ψ - ψ_d, θ1 + θ2]`,
+//! `Γ = (L_g L_f h)⁻¹ (-L_f² h + w)` (eq. 8), with the finite-time feedback `w` of Bhat and
+//! Bernstein (eqs. 9-10) and saturation at the actuators' bound.
+//!
+//! The Lie derivatives come from nested dual numbers: one evaluation of the drift on
+//! `DualSVec64<6>` gives `f` and `∂f/∂x`; the output evaluated on `Dual<DualSVec64<6>>` along
+//! `f` gives `L_f h` and its gradient, hence `L_f² h` and `L_g L_f h` exactly.
+
+use crate::ad::{Scalar, solve_vec};
+use crate::impact::Gait;
+use crate::model::{BipedModel, StateVector};
+use nalgebra::{Matrix2, SVector, Vector2, Vector3};
+use num_dual::{Derivative, Dual, DualSVec64};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// How the paper's `ε` scales the finite-time feedback (section III is ambiguous; see
+/// `docs/decisions.md`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum EpsilonScaling {
+    /// `w = ε² Υ(v, v̇/ε)`: the time scaling of refs. 26 and 32 (`w = ε'⁻² Υ(v, ε' v̇)`) with
+    /// `ε' = 1/ε`, so `ε = 20` makes the closed-loop outputs settle 20 times faster than the
+    /// unit-time Bhat-Bernstein law. The default: the only reading that converges before the
+    /// impact (see `docs/decisions.md`).
+    #[default]
+    Rate,
+    /// `w = (1/ε) Υ(v, ε v̇)`, eq. (9) as printed.
+    Literal,
+    /// `w = ε⁻² Υ(v, ε v̇)` of refs. 26 and 32 with the paper's `ε = 20` taken literally.
+    RefsSquared,
+}
+
+/// Gains and set points of the controller (section IV.2.1 / IV.3.2 values by default).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerParams {
+    /// `α` in `(0, 1)`: exponent of the finite-time feedback.
+    pub alpha: f64,
+    /// `ε > 0`: settling-time parameter.
+    pub epsilon: f64,
+    /// How `ε` enters the feedback.
+    #[serde(default)]
+    pub epsilon_scaling: EpsilonScaling,
+}
+
+impl Default for ControllerParams {
+    fn default() -> Self {
+        Self {
+            alpha: 0.9,
+            epsilon: 20.0,
+            epsilon_scaling: EpsilonScaling::Rate,
+        }
+    }
+}
+
+/// Errors of the control layer.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ControlError {
+    /// A controller parameter is out of range.
+    #[error("invalid controller parameter `{field}` = {value}: {reason}")]
+    InvalidParameter {
+        /// Field name.
+        field: &'static str,
+        /// Offending value.
+        value: f64,
+        /// Reason.
+        reason: &'static str,
+    },
+    /// The decoupling matrix `L_g L_f h` is singular at this state.
+    #[error("decoupling matrix L_g L_f h is singular (det = {det:e})")]
+    SingularDecoupling {
+        /// Its determinant.
+        det: f64,
+    },
+    /// The estimate handed to the controller is not finite.
+    #[error("non-finite state given to the controller")]
+    NonFinite,
+}
+
+impl ControllerParams {
+    /// Refuses out-of-range gains, naming the field.
+    pub fn validate(&self) -> Result<(), ControlError> {
+        if !(self.alpha > 0.0 && self.alpha < 1.0) {
+            return Err(ControlError::InvalidParameter {
+                field: "alpha",
+                value: self.alpha,
+                reason: "must lie in (0, 1)",
+            });
+        }
+        if !(self.epsilon > 0.0 && self.epsilon.is_finite()) {
+            return Err(ControlError::InvalidParameter {
+                field: "epsilon",
+                value: self.epsilon,
+                reason: "must be > 0 and finite",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// What one evaluation of the controller gives.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControlOutput {
+    /// Applied torques `[Γ1, Γ2]` after saturation (N·m).
+    pub torque: Vector2<f64>,
+    /// Torques the decoupling law asked for, before saturation (N·m).
+    pub demanded: Vector2<f64>,
+    /// Whether a torque hit its bound.
+    pub saturated: bool,
+    /// Outputs `v = h(x)` (rad).
+    pub v: Vector2<f64>,
+    /// Their derivatives `v̇ = L_f h` (rad/s).
+    pub vdot: Vector2<f64>,
+}
+
+/// `sign(x) |x|^p`.
+#[inline]
+fn sig(x: f64, p: f64) -> f64 {
+    x.signum() * x.abs().powf(p)
+}
+
+/// The Bhat-Bernstein finite-time feedback for a double integrator, eq. (10):
+/// `Υ(v, s) = -sig(ϑ)^{α/(2-α)} - sig(s)^α` with `ϑ = v + sig(s)^{2-α}/(2-α)`.
+pub fn upsilon(v: f64, s: f64, alpha: f64) -> f64 {
+    if s == 0.0 && v == 0.0 {
+        return 0.0;
+    }
+    let vartheta = v + sig(s, 2.0 - alpha) / (2.0 - alpha);
+    -sig(vartheta, alpha / (2.0 - alpha)) - sig(s, alpha)
+}
+
+/// The decoupling controller with finite-time feedback and saturation (eqs. 8-10).
+#[derive(Clone, Debug)]
+pub struct DecouplingController {
+    model: BipedModel,
+    /// Gains.
+    pub params: ControllerParams,
+    /// Set points (`ψ_d`).
+    pub gait: Gait,
+    /// Torque bound `U` (N·m).
+    pub torque_limit: f64,
+}
+
+impl DecouplingController {
+    /// A controller for `model` after validating its gains.
+    pub fn new(
+        model: BipedModel,
+        params: ControllerParams,
+        gait: Gait,
+    ) -> Result<Self, ControlError> {
+        params.validate()?;
+        let torque_limit = model.params.torque_limit;
+        Ok(Self {
+            model,
+            params,
+            gait,
+            torque_limit,
+        })
+    }
+
+    /// The controlled outputs `h(x) = [ψ - ψ_d, θ1 + θ2]` with `θi = δi + ψ + π` the legs'
+    /// absolute angles from the downward vertical (so the mirror gait `θ2 = -θ1` is `h2 = 0`).
+    pub fn output<T: Scalar>(&self, x: &StateVector<T>) -> Vector2<T> {
+        let pi = std::f64::consts::PI;
+        Vector2::new(x[5] - self.gait.psi_d, x[3] + x[4] + x[5] * 2.0 + 2.0 * pi)
+    }
+
+    /// `(h, L_f h, L_f² h, L_g L_f h)` at `x`, exactly, by nested dual numbers.
+    pub fn lie_derivatives(
+        &self,
+        x: &StateVector,
+    ) -> (Vector2<f64>, Vector2<f64>, Vector2<f64>, Matrix2<f64>) {
+        type D6 = DualSVec64<6>;
+        let xs: SVector<D6, 6> = SVector::from_fn(|i, _| D6::from_re(x[i]).derivative(i));
+        let fx = self.model.drift(&xs);
+        let f_val = fx.map(|v| v.re);
+        let xt: SVector<Dual<D6>, 6> = SVector::from_fn(|i, _| Dual::new(xs[i], fx[i]));
+        let hv = self.output(&xt);
+        let g = self.model.input_fields(x);
+        let mut h = Vector2::zeros();
+        let mut lfh = Vector2::zeros();
+        let mut lf2h = Vector2::zeros();
+        let mut lglfh = Matrix2::zeros();
+        for k in 0..2 {
+            h[k] = hv[k].re.re;
+            lfh[k] = hv[k].eps.re;
+            let grad: SVector<f64, 6> = match &hv[k].eps.eps {
+                Derivative(Some(m)) => SVector::from_fn(|i, _| m[i]),
+                Derivative(None) => SVector::zeros(),
+            };
+            lf2h[k] = grad.dot(&f_val);
+            for j in 0..2 {
+                lglfh[(k, j)] = grad.dot(&g.column(j));
+            }
+        }
+        (h, lfh, lf2h, lglfh)
+    }
+
+    /// The finite-time feedback `w` for outputs `v` and derivatives `v̇` (eq. 9 under the chosen
+    /// `ε` reading).
+    pub fn feedback(&self, v: &Vector2<f64>, vdot: &Vector2<f64>) -> Vector2<f64> {
+        let p = &self.params;
+        let e = p.epsilon;
+        v.zip_map(vdot, |vi, vdi| match p.epsilon_scaling {
+            EpsilonScaling::Literal => upsilon(vi, e * vdi, p.alpha) / e,
+            EpsilonScaling::RefsSquared => upsilon(vi, e * vdi, p.alpha) / (e * e),
+            EpsilonScaling::Rate => e * e * upsilon(vi, vdi / e, p.alpha),
+        })
+    }
+
+    /// Torques for the (estimated) state `x`: eq. (8) then saturation at `±U`.
+    pub fn torque(&self, x: &StateVector) -> Result<ControlOutput, ControlError> {
+        if !x.iter().all(|v| v.is_finite()) {
+            return Err(ControlError::NonFinite);
+        }
+        let (v, vdot, lf2h, a) = self.lie_derivatives(x);
+        let w = self.feedback(&v, &vdot);
+        let det = a.determinant();
+        if !det.is_finite() || det.abs() < 1e-12 {
+            return Err(ControlError::SingularDecoupling { det });
+        }
+        let demanded =
+            solve_vec(&a, &(w - lf2h)).ok_or(ControlError::SingularDecoupling { det })?;
+        let u = self.torque_limit;
+        let torque = demanded.map(|t| t.clamp(-u, u));
+        Ok(ControlOutput {
+            torque,
+            demanded,
+            saturated: demanded.iter().any(|t| t.abs() > u),
+            v,
+            vdot,
+        })
+    }
+
+    /// The model the controller was built on.
+    pub fn model(&self) -> &BipedModel {
+        &self.model
+    }
+}
+
+/// The generalised torque vector `B Γ` on `[δ1, δ2, ψ]`.
+pub fn generalised(torque: &Vector2<f64>) -> Vector3<f64> {
+    Vector3::new(torque[0], torque[1], 0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn decoupling_linearises_outputs() {
+        let model = BipedModel::paper();
+        let ctl =
+            DecouplingController::new(model.clone(), ControllerParams::default(), Gait::default())
+                .unwrap();
+        let x = StateVector::from_column_slice(&[-1.4, 1.3, 0.1, -2.7, -2.4, -0.45]);
+        let (_, _, lf2h, a) = ctl.lie_derivatives(&x);
+        let gamma = Vector2::new(12.0, -7.0);
+        // v̈ by finite differences of v̇ = L_f h along the closed-loop vector field.
+        let flow = |x: &StateVector| model.flow(x, &generalised(&gamma));
+        let vdot = |x: &StateVector| ctl.lie_derivatives(x).1;
+        let hstep = 1e-6;
+        let fx = flow(&x);
+        let num = (vdot(&(x + fx * hstep)) - vdot(&(x - fx * hstep))) / (2.0 * hstep);
+        let exact = lf2h + a * gamma;
+        assert!((num - exact).norm() < 1e-6, "{num} vs {exact}");
+    }
+
+    #[test]
+    fn upsilon_is_zero_at_origin_and_odd() {
+        assert_eq!(upsilon(0.0, 0.0, 0.9), 0.0);
+        let a = upsilon(0.1, -0.3, 0.9);
+        let b = upsilon(-0.1, 0.3, 0.9);
+        assert!((a + b).abs() < 1e-15);
+    }
+}

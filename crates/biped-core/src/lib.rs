@@ -1,0 +1,37 @@
+//! # biped-core: the science of biped-observer
+//!
+//! A planar three-link biped (torso and two kneeless legs, RABBIT-derived parameters) walking
+//! under a finite-time decoupling controller, with its absolute orientation estimated from the
+//! joint encoders by finite-time sliding-mode observers. This crate reproduces and extends
+//! Lebastard, Aoustin & Plestan, *Observer-based control of a walking biped robot without
+//! orientation measurement*, Robotica 24 (2006).
+//!
+//! The workflow, module by module:
+//!
+//! 1. [`model`]: parameters ([`model::BipedParams`]), the swing-phase Lagrangian dynamics
+//!    `D(q) q̈ + C(q, q̇) q̇ + G(q) = B Γ` (eq. 2), kinematics and energy, generic over the scalar
+//!    type so dual numbers give exact derivatives.
+//! 2. [`impact`]: the guard and the rigid inelastic impact map with leg relabelling (eqs. 4-6,
+//!    49-50), `x⁺ = Δ(x⁻)`.
+//! 3. [`control`]: the decoupling controller on `v = [ψ - ψ_d, θ1 + θ2]` with the Bhat-Bernstein
+//!    finite-time feedback (eqs. 8-10).
+//! 4. [`observer`]: observability maps by Lie derivatives, the twisting observer (eqs. 16-27)
+//!    and the step-by-step observer (eqs. 31-46).
+//! 5. [`simulate`]: the hybrid sampled-data closed loop: an error-controlled Dormand-Prince
+//!    integrator with dense output, impacts located by root finding, observer and controller
+//!    at a fixed rate with zero-order hold, outcomes as values.
+//! 6. [`analysis`]: Poincaré maps, fixed points and basins of attraction.
+//!
+//! Conventions (angles, signs, which leg is which) are in `docs/conventions.md`.
+#![warn(missing_docs)]
+
+pub mod ad;
+pub mod analysis;
+pub mod control;
+pub mod impact;
+pub mod model;
+pub mod observer;
+pub mod simulate;
+
+pub use ad::Scalar;
+pub use model::{BipedModel, BipedParams, State};

@@ -1,0 +1,315 @@
+//! Swing-phase Lagrangian dynamics `D(q) q̈ + C(q, q̇) q̇ + G(q) = B Γ` (eq. 2, appendix A),
+//! derived from first principles with the stance foot pinned; see `docs/paper-errata.md` for
+//! the comparison with the paper's appendix, and `docs/derivation/` for the symbolic check.
+
+use super::{BipedParams, ModelError, StateVector};
+use crate::ad::{Scalar, solve_vec};
+use nalgebra::{Matrix3, SMatrix, Vector2, Vector3};
+
+/// The biped model: parameters plus the constant combinations that appear in `D` and `G`.
+///
+/// Writing `φ1 = ψ + δ1`, `φ2 = ψ + δ2`, the kinetic energy in the absolute angles is
+/// `½ φ̇ᵀ M φ̇` with
+/// `M11 = m1 (l1 - s1)² + I1 + (m2 + m3) l1²`, `M22 = m2 s2² + I2`, `M33 = m3 s3² + I3`,
+/// `M12 = -m2 l1 s2 cos(δ1 - δ2)`, `M13 = -m3 l1 s3 cos δ1`, `M23 = 0`, plus the rotors
+/// `½ N² I (δ̇1² + δ̇2²)`; `D` is its expression in `q = [δ1, δ2, ψ]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BipedModel {
+    /// The physical parameters this model was built from.
+    pub params: BipedParams,
+    m11: f64,
+    m22: f64,
+    m33: f64,
+    /// `a = m2 l1 s2`.
+    a: f64,
+    /// `b = m3 l1 s3`.
+    b: f64,
+    /// Reflected rotor inertia `N² I`.
+    rotor: f64,
+    /// `g (m1 (l1 - s1) + (m2 + m3) l1)`.
+    ga: f64,
+    /// `g m2 s2`.
+    gb: f64,
+    /// `g m3 s3`.
+    gc: f64,
+}
+
+/// Positions (m) in the world frame, x forward, z up, stance foot at the origin.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Kinematics<T: Scalar = f64> {
+    /// The hip joint.
+    pub hip: Vector2<T>,
+    /// The swing foot (leg 2's tip).
+    pub swing_foot: Vector2<T>,
+    /// Stance leg's centre of mass.
+    pub com1: Vector2<T>,
+    /// Swing leg's centre of mass.
+    pub com2: Vector2<T>,
+    /// Torso's centre of mass.
+    pub com3: Vector2<T>,
+    /// Top of the torso (for drawing).
+    pub head: Vector2<T>,
+}
+
+/// Unit vector of a link at absolute angle `a` from the upward vertical: `(-sin a, cos a)`.
+#[inline]
+pub(crate) fn unit<T: Scalar>(a: T) -> Vector2<T> {
+    Vector2::new(-a.sin(), a.cos())
+}
+
+/// Derivative of [`unit`] with respect to its angle: `(-cos a, -sin a)`.
+#[inline]
+pub(crate) fn unit_prime<T: Scalar>(a: T) -> Vector2<T> {
+    Vector2::new(-a.cos(), -a.sin())
+}
+
+impl BipedModel {
+    /// Builds the model after validating the parameters.
+    pub fn new(params: BipedParams) -> Result<Self, ModelError> {
+        params.validate()?;
+        let p = &params;
+        Ok(Self {
+            m11: p.m1 * (p.l1 - p.s1).powi(2) + p.i1 + (p.m2 + p.m3) * p.l1 * p.l1,
+            m22: p.m2 * p.s2 * p.s2 + p.i2,
+            m33: p.m3 * p.s3 * p.s3 + p.i3,
+            a: p.m2 * p.l1 * p.s2,
+            b: p.m3 * p.l1 * p.s3,
+            rotor: p.gear_ratio * p.gear_ratio * p.rotor_inertia,
+            ga: p.g * (p.m1 * (p.l1 - p.s1) + (p.m2 + p.m3) * p.l1),
+            gb: p.g * p.m2 * p.s2,
+            gc: p.g * p.m3 * p.s3,
+            params,
+        })
+    }
+
+    /// The paper's model (section IV.2.1 parameters).
+    pub fn paper() -> Self {
+        Self::new(BipedParams::default()).expect("paper parameters are valid")
+    }
+
+    /// Inertia matrix `D(δ1, δ2)` (3×3, symmetric positive definite, independent of `ψ`).
+    pub fn mass_matrix<T: Scalar>(&self, q: &Vector3<T>) -> Matrix3<T> {
+        let c12 = (q[0] - q[1]).cos();
+        let c1 = q[0].cos();
+        let a = T::c(self.a);
+        let b = T::c(self.b);
+        let (m11, m22, m33) = (T::c(self.m11), T::c(self.m22), T::c(self.m33));
+        let r = T::c(self.rotor);
+        let d12 = -a * c12;
+        let d13 = m11 - a * c12 - b * c1;
+        let d23 = m22 - a * c12;
+        let d33 = m11 + m22 + m33 - (a * c12 + b * c1) * 2.0;
+        Matrix3::new(m11 + r, d12, d13, d12, m22 + r, d23, d13, d23, d33)
+    }
+
+    /// Partial derivatives `∂D/∂δ1` and `∂D/∂δ2` (`∂D/∂ψ = 0`).
+    pub fn mass_matrix_partials<T: Scalar>(&self, q: &Vector3<T>) -> [Matrix3<T>; 2] {
+        let s12 = (q[0] - q[1]).sin();
+        let s1 = q[0].sin();
+        let a = T::c(self.a);
+        let b = T::c(self.b);
+        let z = T::zero();
+        let e12 = a * s12;
+        let e13 = a * s12 + b * s1;
+        let d1 = Matrix3::new(z, e12, e13, e12, z, e12, e13, e12, e13 * 2.0);
+        let d2 = Matrix3::new(z, -e12, -e12, -e12, z, -e12, -e12, -e12, -e12 * 2.0);
+        [d1, d2]
+    }
+
+    /// Coriolis and centrifugal matrix `C(q, q̇)` by the Christoffel symbols of the first kind,
+    /// `C_kj = Σ_i ½ (∂D_kj/∂q_i + ∂D_ki/∂q_j - ∂D_ij/∂q_k) q̇_i`, which makes `Ḋ - 2C`
+    /// skew-symmetric (the paper's `H`, up to the non-uniqueness of the matrix; only `C q̇` is
+    /// unique).
+    pub fn coriolis_matrix<T: Scalar>(&self, q: &Vector3<T>, qd: &Vector3<T>) -> Matrix3<T> {
+        let dd = self.mass_matrix_partials(q);
+        let partial =
+            |m: usize, r: usize, c: usize| -> T { if m < 2 { dd[m][(r, c)] } else { T::zero() } };
+        let mut c = Matrix3::zeros();
+        for k in 0..3 {
+            for j in 0..3 {
+                let mut s = T::zero();
+                for i in 0..3 {
+                    s += (partial(i, k, j) + partial(j, k, i) - partial(k, i, j)) * qd[i] * 0.5;
+                }
+                c[(k, j)] = s;
+            }
+        }
+        c
+    }
+
+    /// The Coriolis vector `C(q, q̇) q̇ = Ḋ q̇ - ½ ∂(q̇ᵀ D q̇)/∂q`.
+    pub fn coriolis_vector<T: Scalar>(&self, q: &Vector3<T>, qd: &Vector3<T>) -> Vector3<T> {
+        let [d1, d2] = self.mass_matrix_partials(q);
+        let ddot = d1 * qd[0] + d2 * qd[1];
+        let mut v = ddot * qd;
+        v[0] -= qd.dot(&(d1 * qd)) * 0.5;
+        v[1] -= qd.dot(&(d2 * qd)) * 0.5;
+        v
+    }
+
+    /// Gravity vector `G(q) = ∂V/∂q`.
+    pub fn gravity<T: Scalar>(&self, q: &Vector3<T>) -> Vector3<T> {
+        let s1 = (q[2] + q[0]).sin();
+        let s2 = (q[2] + q[1]).sin();
+        let s3 = q[2].sin();
+        let g1 = s1 * self.ga;
+        let g2 = -s2 * self.gb;
+        Vector3::new(g1, g2, g1 + g2 - s3 * self.gc)
+    }
+
+    /// Input matrix `B` (3×2): the hip torques act on the relative angles `δ1`, `δ2`.
+    pub fn input_matrix() -> SMatrix<f64, 3, 2> {
+        SMatrix::<f64, 3, 2>::new(1.0, 0.0, 0.0, 1.0, 0.0, 0.0)
+    }
+
+    /// Joint accelerations `q̈ = D⁻¹ (B τ - C q̇ - G)` for generalised torques `tau` acting on
+    /// `[δ1, δ2, ψ]` (`tau = B Γ`, plus any friction). `None` if `D` is singular (never for valid
+    /// parameters).
+    pub fn acceleration<T: Scalar>(
+        &self,
+        q: &Vector3<T>,
+        qd: &Vector3<T>,
+        tau: &Vector3<T>,
+    ) -> Option<Vector3<T>> {
+        let d = self.mass_matrix(q);
+        let rhs = tau - self.coriolis_vector(q, qd) - self.gravity(q);
+        solve_vec(&d, &rhs)
+    }
+
+    /// The drift `f(x)` of eq. (3): `[D⁻¹(-C q̇ - G); q̇]`.
+    pub fn drift<T: Scalar>(&self, x: &StateVector<T>) -> StateVector<T> {
+        self.flow(x, &Vector3::zeros())
+    }
+
+    /// The vector field `f(x) + g(x) Γ` with generalised torques `tau = [Γ1, Γ2, 0]` (plus
+    /// disturbances such as friction).
+    pub fn flow<T: Scalar>(&self, x: &StateVector<T>, tau: &Vector3<T>) -> StateVector<T> {
+        let qd = Vector3::new(x[0], x[1], x[2]);
+        let q = Vector3::new(x[3], x[4], x[5]);
+        let qdd = self
+            .acceleration(&q, &qd, tau)
+            .unwrap_or_else(|| Vector3::repeat(T::c(f64::NAN)));
+        StateVector::from_column_slice(&[qdd[0], qdd[1], qdd[2], qd[0], qd[1], qd[2]])
+    }
+
+    /// The input vector fields `g(x)` (6×2): `[D⁻¹ B; 0]`.
+    pub fn input_fields<T: Scalar>(&self, x: &StateVector<T>) -> SMatrix<T, 6, 2> {
+        let q = Vector3::new(x[3], x[4], x[5]);
+        let d = self.mass_matrix(&q);
+        let mut g = SMatrix::<T, 6, 2>::zeros();
+        for j in 0..2 {
+            let mut e = Vector3::zeros();
+            e[j] = T::one();
+            let col = solve_vec(&d, &e).unwrap_or_else(|| Vector3::repeat(T::c(f64::NAN)));
+            for i in 0..3 {
+                g[(i, j)] = col[i];
+            }
+        }
+        g
+    }
+
+    /// Positions of the hip, the swing foot and the centres of mass.
+    pub fn kinematics<T: Scalar>(&self, q: &Vector3<T>) -> Kinematics<T> {
+        let p = &self.params;
+        let phi1 = q[2] + q[0];
+        let phi2 = q[2] + q[1];
+        let u1 = unit(phi1);
+        let u2 = unit(phi2);
+        let u3 = unit(q[2]);
+        let hip = -u1 * T::c(p.l1);
+        Kinematics {
+            hip,
+            swing_foot: hip + u2 * T::c(p.l2),
+            com1: hip + u1 * T::c(p.s1),
+            com2: hip + u2 * T::c(p.s2),
+            com3: hip + u3 * T::c(p.s3),
+            head: hip + u3 * T::c(p.l3),
+        }
+    }
+
+    /// Height of the swing foot above the ground, `z2(q)` (m).
+    pub fn swing_foot_height<T: Scalar>(&self, q: &Vector3<T>) -> T {
+        self.kinematics(q).swing_foot[1]
+    }
+
+    /// Kinetic energy `½ q̇ᵀ D q̇` (J).
+    pub fn kinetic_energy<T: Scalar>(&self, q: &Vector3<T>, qd: &Vector3<T>) -> T {
+        qd.dot(&(self.mass_matrix(q) * qd)) * 0.5
+    }
+
+    /// Potential energy `Σ m g z_com` (J), zero at the stance foot's height.
+    pub fn potential_energy<T: Scalar>(&self, q: &Vector3<T>) -> T {
+        let k = self.kinematics(q);
+        let p = &self.params;
+        (k.com1[1] * p.m1 + k.com2[1] * p.m2 + k.com3[1] * p.m3) * p.g
+    }
+
+    /// Total mechanical energy (J).
+    pub fn energy<T: Scalar>(&self, q: &Vector3<T>, qd: &Vector3<T>) -> T {
+        self.kinetic_energy(q, qd) + self.potential_energy(q)
+    }
+
+    /// Horizontal velocity of the hip (m/s).
+    pub fn hip_velocity(&self, q: &Vector3<f64>, qd: &Vector3<f64>) -> Vector2<f64> {
+        let phi1 = q[2] + q[0];
+        -unit_prime(phi1) * (self.params.l1 * (qd[0] + qd[2]))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use num_dual::{DualSVec64, jacobian};
+
+    fn q0() -> Vector3<f64> {
+        Vector3::new(-2.8798, -2.3562, -0.5236)
+    }
+
+    #[test]
+    fn gravity_is_gradient_of_potential() {
+        let m = BipedModel::paper();
+        let q = Vector3::new(-2.7, -2.5, -0.4);
+        let (_, jac) = jacobian(
+            |q: Vector3<DualSVec64<3>>| nalgebra::SVector::<_, 1>::new(m.potential_energy(&q)),
+            &q,
+        );
+        let g = m.gravity(&q);
+        for i in 0..3 {
+            assert!((jac[(0, i)] - g[i]).abs() < 1e-12, "{i}");
+        }
+    }
+
+    #[test]
+    fn mass_matrix_partials_match_ad() {
+        let m = BipedModel::paper();
+        let q = Vector3::new(-2.7, -2.5, -0.4);
+        let parts = m.mass_matrix_partials(&q);
+        let (_, jac) = jacobian(
+            |q: Vector3<DualSVec64<3>>| {
+                let d = m.mass_matrix(&q);
+                nalgebra::SVector::<_, 9>::from_iterator(d.iter().copied())
+            },
+            &q,
+        );
+        for k in 0..2 {
+            for idx in 0..9 {
+                assert!((jac[(idx, k)] - parts[k].as_slice()[idx]).abs() < 1e-12);
+            }
+        }
+        for idx in 0..9 {
+            assert!(jac[(idx, 2)].abs() < 1e-14, "D must not depend on psi");
+        }
+    }
+
+    #[test]
+    fn kinematics_of_paper_pre_impact_state() {
+        let m = BipedModel::paper();
+        let k = m.kinematics(&q0());
+        // Mirror configuration, legs at ±15° from the vertical: the swing foot touches the
+        // ground 2 l sin 15° ahead of the stance foot.
+        assert!(k.swing_foot[1].abs() < 1e-4);
+        assert!((k.swing_foot[0] - 2.0 * 0.8 * (15f64.to_radians()).sin()).abs() < 1e-4);
+        assert!(k.hip[1] > 0.77);
+        assert!(k.com3[0] > k.hip[0], "torso leans forward");
+    }
+}

@@ -1,0 +1,83 @@
+//! State observers: the absolute orientation `ψ` and its velocity estimated from the joint
+//! encoders only.
+//!
+//! An observer sees the robot through [`Measurement`] alone: the relative angles `δ1, δ2`, and
+//! their velocities for observers that use them. A `Measurement` can only be built by
+//! [`crate::simulate::Sensor`] (its fields are read-only outside this crate), so the true `ψ`
+//! and `ψ̇` reach an observer, and through it the controller, by no path:
+//!
+//! ```compile_fail
+//! use biped_core::observer::Measurement;
+//! // There is no constructor taking the true state, and the fields are private.
+//! let m = Measurement { t: 0.0, q_rel: [0.0, 0.0], qdot_rel: None };
+//! ```
+
+use crate::model::StateVector;
+use nalgebra::Vector2;
+use serde::Serialize;
+
+/// What the robot's encoders give at one sample: never `ψ` nor `ψ̇`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Measurement {
+    pub(crate) t: f64,
+    pub(crate) q_rel: Vector2<f64>,
+    pub(crate) qdot_rel: Option<Vector2<f64>>,
+}
+
+impl Measurement {
+    /// Sample time (s).
+    pub fn t(&self) -> f64 {
+        self.t
+    }
+    /// Measured relative angles `[δ1, δ2]` (rad).
+    pub fn q_rel(&self) -> Vector2<f64> {
+        self.q_rel
+    }
+    /// Measured relative velocities `[δ̇1, δ̇2]` (rad/s), for observers that use them.
+    pub fn qdot_rel(&self) -> Option<Vector2<f64>> {
+        self.qdot_rel
+    }
+}
+
+/// A numerical fault of an observer, reported as an outcome of the run.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ObserverFault {
+    /// What went wrong.
+    pub cause: String,
+}
+
+/// Observer diagnostics at the last sample.
+#[derive(Clone, Copy, Debug, PartialEq, Default, Serialize)]
+pub struct ObserverDiagnostics {
+    /// Determinant of the observability map's Jacobian at the estimate.
+    pub det: f64,
+    /// Observability indices in use (e.g. `[2, 2]` for observer 1's `{2,2,1,1}`, `[3, 3]` or
+    /// `[4, 2]` for the step-by-step observer).
+    pub indices: [u8; 2],
+    /// Whether the correction term was reduced or switched off near the singularity.
+    pub correction_scale: f64,
+}
+
+/// An observer of the biped's state from joint measurements.
+pub trait StateObserver: Send {
+    /// A short name for reports.
+    fn name(&self) -> &'static str;
+    /// Whether the observer needs the joint velocities `δ̇1, δ̇2` (observer 1) or only the
+    /// angles (observer 2).
+    fn uses_velocities(&self) -> bool;
+    /// The current estimate `x̂ = [δ̇1, δ̇2, ψ̇, δ1, δ2, ψ]`.
+    fn estimate(&self) -> StateVector;
+    /// Advances the estimate over one sample period `dt` during which `torque` was held, and
+    /// corrects it with the measurement `m` taken at the end of the period.
+    fn update(
+        &mut self,
+        m: &Measurement,
+        torque: &Vector2<f64>,
+        dt: f64,
+    ) -> Result<(), ObserverFault>;
+    /// The robot sensed a foot contact `dt` after the last sample: predict the estimate to the
+    /// contact and apply the impact map to it (eq. 25), starting a new step.
+    fn impact(&mut self, torque: &Vector2<f64>, dt: f64) -> Result<(), ObserverFault>;
+    /// Diagnostics at the last sample.
+    fn diagnostics(&self) -> ObserverDiagnostics;
+}
