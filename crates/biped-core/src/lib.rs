@@ -31,6 +31,7 @@ pub mod control;
 pub mod impact;
 pub mod model;
 pub mod observer;
+pub mod scenario;
 pub mod simulate;
 
 pub use ad::Scalar;

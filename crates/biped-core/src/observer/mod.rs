@@ -81,3 +81,11 @@ pub trait StateObserver: Send {
     /// Diagnostics at the last sample.
     fn diagnostics(&self) -> ObserverDiagnostics;
 }
+
+pub mod observability;
+pub mod step_by_step;
+pub mod twisting;
+
+pub use observability::ObservabilityMap;
+pub use step_by_step::{StepByStepObserver, StepByStepParams};
+pub use twisting::{Discretization, GainError, Singularity, TwistingObserver, TwistingParams};

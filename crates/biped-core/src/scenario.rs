@@ -1,0 +1,201 @@
+//! Scenarios: everything a run needs (parameters, gait, gains, initial states), as one value that
+//! a TOML file deserializes into. The paper's two scenarios are built in and also shipped as
+//! `scenarios/*.toml`.
+
+use crate::control::{ControlError, ControllerParams, DecouplingController};
+use crate::impact::Gait;
+use crate::model::{BipedModel, BipedParams, ModelError, State};
+use crate::observer::step_by_step::{StepByStepObserver, StepByStepParams};
+use crate::observer::{GainError, StateObserver, TwistingObserver, TwistingParams};
+use crate::simulate::{ClosedLoop, Feedback, SimConfig};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// Initial true and estimated states, both just before an impact (the paper's convention,
+/// section IV.2.2), as `[δ̇1, δ̇2, ψ̇, δ1, δ2, ψ]`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialStates {
+    /// The robot's true state.
+    #[serde(rename = "true")]
+    pub true_state: [f64; 6],
+    /// The observer's initial estimate.
+    pub estimate: [f64; 6],
+}
+
+/// Gains of both observers.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct ObserverSettings {
+    /// Observer 1 (twisting, joint angles and velocities).
+    pub smo: TwistingParams,
+    /// Observer 2 (step-by-step, joint angles only).
+    pub step_by_step: StepByStepParams,
+}
+
+/// Which feedback path the controller uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FeedbackKind {
+    /// The true state (reference).
+    TrueState,
+    /// Observer 1.
+    Smo,
+    /// Observer 2.
+    StepByStep,
+}
+
+/// A complete run description.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Name.
+    pub name: String,
+    /// What it is.
+    #[serde(default)]
+    pub description: String,
+    /// Physical parameters.
+    #[serde(default)]
+    pub model: BipedParams,
+    /// Set points and step angle.
+    #[serde(default)]
+    pub gait: Gait,
+    /// Controller gains.
+    #[serde(default)]
+    pub controller: ControllerParams,
+    /// Loop settings.
+    #[serde(default)]
+    pub simulation: SimConfig,
+    /// Initial states.
+    pub initial: InitialStates,
+    /// Observer gains.
+    #[serde(default)]
+    pub observer: ObserverSettings,
+}
+
+/// Why a scenario is refused.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ScenarioError {
+    /// Model, gait or simulation settings.
+    #[error("{0}")]
+    Model(#[from] ModelError),
+    /// Controller gains.
+    #[error("{0}")]
+    Control(#[from] ControlError),
+    /// Observer gains.
+    #[error("{0}")]
+    Gain(#[from] GainError),
+}
+
+impl Scenario {
+    /// Section IV.2.1: observer 1's scenario.
+    pub fn paper_smo() -> Self {
+        Self {
+            name: "paper-smo".into(),
+            description: "Section IV.2.1: second-order sliding-mode observer from joint angles and velocities".into(),
+            model: BipedParams::default(),
+            gait: Gait::default(),
+            controller: ControllerParams::default(),
+            simulation: SimConfig::default(),
+            initial: InitialStates {
+                true_state: [-1.53, 1.53, -0.05, -2.9374, -2.4033, -0.6283],
+                estimate: [-1.50, 1.50, 0.0, -2.8798, -2.3562, -0.5236],
+            },
+            observer: ObserverSettings::default(),
+        }
+    }
+
+    /// Section IV.3.2: observer 2's scenario.
+    pub fn paper_step_by_step() -> Self {
+        Self {
+            name: "paper-step-by-step".into(),
+            description:
+                "Section IV.3.2: step-by-step sliding-mode observer from joint angles only".into(),
+            initial: InitialStates {
+                true_state: [-1.725, 1.725, 0.0, -2.8798, -2.3562, -0.6021],
+                estimate: [-1.500, 1.500, 0.0, -2.8798, -2.3562, -0.5236],
+            },
+            ..Self::paper_smo()
+        }
+    }
+
+    /// A built-in scenario by name.
+    pub fn builtin(name: &str) -> Option<Self> {
+        match name {
+            "paper-smo" => Some(Self::paper_smo()),
+            "paper-step-by-step" => Some(Self::paper_step_by_step()),
+            _ => None,
+        }
+    }
+
+    /// Names of the built-in scenarios.
+    pub const BUILTIN: [&'static str; 2] = ["paper-smo", "paper-step-by-step"];
+
+    /// Checks every part, naming the offending field.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        self.model.validate()?;
+        self.gait.validate()?;
+        self.controller.validate()?;
+        self.simulation.validate()?;
+        State::from_paper(self.initial.true_state).validate("initial true")?;
+        State::from_paper(self.initial.estimate).validate("initial estimated")?;
+        self.observer.smo.validate()?;
+        self.observer.step_by_step.validate()?;
+        Ok(())
+    }
+
+    /// The model.
+    pub fn biped(&self) -> Result<BipedModel, ScenarioError> {
+        Ok(BipedModel::new(self.model.clone())?)
+    }
+
+    /// Builds an observer of the given kind with this scenario's initial estimate.
+    pub fn observer(
+        &self,
+        kind: FeedbackKind,
+    ) -> Result<Option<Box<dyn StateObserver>>, ScenarioError> {
+        let model = self.biped()?;
+        let x0 = State::from_paper(self.initial.estimate).to_vector();
+        Ok(match kind {
+            FeedbackKind::TrueState => None,
+            FeedbackKind::Smo => Some(Box::new(TwistingObserver::new(
+                model,
+                self.observer.smo,
+                x0,
+            )?)),
+            FeedbackKind::StepByStep => Some(Box::new(StepByStepObserver::new(
+                model,
+                self.observer.step_by_step,
+                x0,
+            )?)),
+        })
+    }
+
+    /// Builds the closed loop for a feedback path.
+    pub fn closed_loop(&self, kind: FeedbackKind) -> Result<ClosedLoop, ScenarioError> {
+        self.validate()?;
+        let model = self.biped()?;
+        let controller = DecouplingController::new(model.clone(), self.controller, self.gait)?;
+        let feedback = match self.observer(kind)? {
+            None => Feedback::TrueState,
+            Some(o) => Feedback::Observer(o),
+        };
+        Ok(ClosedLoop {
+            model,
+            gait: self.gait,
+            controller,
+            feedback,
+            config: self.simulation,
+        })
+    }
+
+    /// The initial true state.
+    pub fn initial_true(&self) -> State {
+        State::from_paper(self.initial.true_state)
+    }
+
+    /// The initial estimate.
+    pub fn initial_estimate(&self) -> State {
+        State::from_paper(self.initial.estimate)
+    }
+}
