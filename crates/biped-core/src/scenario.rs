@@ -34,12 +34,13 @@ pub struct ObserverSettings {
 }
 
 /// Which feedback path the controller uses.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum FeedbackKind {
     /// The true state (reference).
     TrueState,
     /// Observer 1.
+    #[default]
     Smo,
     /// Observer 2.
     StepByStep,
@@ -54,6 +55,9 @@ pub struct Scenario {
     /// What it is.
     #[serde(default)]
     pub description: String,
+    /// The observer the scenario is about (used when the command line names none).
+    #[serde(default)]
+    pub feedback: FeedbackKind,
     /// Physical parameters.
     #[serde(default)]
     pub model: BipedParams,
@@ -93,6 +97,7 @@ impl Scenario {
         Self {
             name: "paper-smo".into(),
             description: "Section IV.2.1: second-order sliding-mode observer from joint angles and velocities".into(),
+            feedback: FeedbackKind::Smo,
             model: BipedParams::default(),
             gait: Gait::default(),
             controller: ControllerParams::default(),
@@ -111,6 +116,7 @@ impl Scenario {
             name: "paper-step-by-step".into(),
             description:
                 "Section IV.3.2: step-by-step sliding-mode observer from joint angles only".into(),
+            feedback: FeedbackKind::StepByStep,
             initial: InitialStates {
                 true_state: [-1.725, 1.725, 0.0, -2.8798, -2.3562, -0.6021],
                 estimate: [-1.500, 1.500, 0.0, -2.8798, -2.3562, -0.5236],

@@ -1,0 +1,1 @@
+//! Poincaré maps (filled in by the stability analysis).

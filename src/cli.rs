@@ -1,0 +1,162 @@
+//! Command-line interface (stable: other tools read its output).
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+/// Simulate, control and analyse a three-link biped walking on an estimate of its orientation.
+#[derive(Parser, Debug)]
+#[command(name = "biped", version, about)]
+pub struct Cli {
+    /// The command.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Run the closed loop (plant, sensors, observer, controller) for a number of steps.
+    Simulate(SimulateArgs),
+    /// Print the model's matrices, the swing foot, the energy and the impact map at a state.
+    Inspect(InspectArgs),
+    /// Determinants of the observability maps along a nominal step (Figs. 2, 9, 10).
+    Observability(ObservabilityArgs),
+}
+
+/// Where the scenario comes from.
+#[derive(Args, Debug, Clone)]
+pub struct ScenarioArgs {
+    /// A built-in scenario: paper-smo (section IV.2.1) or paper-step-by-step (IV.3.2).
+    #[arg(long, conflicts_with = "config")]
+    pub scenario: Option<String>,
+    /// A scenario file (TOML, see scenarios/).
+    #[arg(long, value_name = "FILE.toml")]
+    pub config: Option<PathBuf>,
+}
+
+/// Feedback path.
+#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FeedbackArg {
+    /// The controller reads the true state.
+    TrueState,
+    /// The controller reads the observer's estimate.
+    Estimate,
+}
+
+/// Observer choice.
+#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ObserverArg {
+    /// Observer 1: second-order sliding mode (twisting), joint angles and velocities.
+    Smo,
+    /// Observer 2: step-by-step sliding mode, joint angles only.
+    StepByStep,
+    /// No observer: true-state feedback.
+    None,
+}
+
+/// Singularity handling of observer 1.
+#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SingularityArg {
+    /// Proposition 2: correction off near the singularity.
+    Prop2,
+    /// Proposition 3: correction scaled by |det|/D_min.
+    Prop3,
+}
+
+/// Discretization of the sign terms.
+#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DiscretizationArg {
+    /// Sign at the last sample (the paper's).
+    Explicit,
+    /// Set-valued sign solved at the new sample (no numerical chattering).
+    Implicit,
+}
+
+/// Options shared by the commands that run the closed loop.
+#[derive(Args, Debug, Clone)]
+pub struct LoopArgs {
+    /// Feedback: the estimate (default) or the true state.
+    #[arg(long, value_enum)]
+    pub feedback: Option<FeedbackArg>,
+    /// Observer (default: the scenario's).
+    #[arg(long, value_enum)]
+    pub observer: Option<ObserverArg>,
+    /// Observer 1's way across the observability singularity.
+    #[arg(long, value_enum)]
+    pub singularity: Option<SingularityArg>,
+    /// Discretization of the observers' sign terms.
+    #[arg(long, value_enum)]
+    pub discretization: Option<DiscretizationArg>,
+    /// Coulomb friction in the hip joints of the plant, Γ_rot (N·m, eq. 47).
+    #[arg(long, value_name = "NM")]
+    pub friction: Option<f64>,
+    /// Standard deviation of the joint-angle measurement noise (rad).
+    #[arg(long, value_name = "STD")]
+    pub noise: Option<f64>,
+    /// Standard deviation of the joint-velocity measurement noise (rad/s).
+    #[arg(long, value_name = "STD")]
+    pub velocity_noise: Option<f64>,
+    /// Motor-side encoder counts per revolution (quantization through the gear ratio).
+    #[arg(long, value_name = "N")]
+    pub encoder_counts: Option<u64>,
+    /// Seed of the noise generator.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Observer/controller sample rate (Hz).
+    #[arg(long, value_name = "HZ")]
+    pub sample_rate: Option<f64>,
+}
+
+/// `biped simulate`.
+#[derive(Args, Debug)]
+pub struct SimulateArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    #[command(flatten)]
+    pub run: LoopArgs,
+    /// Number of steps to walk.
+    #[arg(long, default_value_t = 10)]
+    pub steps: usize,
+    /// Write trajectory.csv and summary.json to this directory.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Keep one sample in N in trajectory.csv (1 = every sample).
+    #[arg(long, default_value_t = 10, value_name = "N")]
+    pub record_every: usize,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `biped inspect`.
+#[derive(Args, Debug)]
+pub struct InspectArgs {
+    /// Configuration [δ1, δ2, ψ] (rad), comma-separated.
+    #[arg(long, value_name = "D1,D2,PSI", allow_hyphen_values = true)]
+    pub q: String,
+    /// Velocities [δ̇1, δ̇2, ψ̇] (rad/s), comma-separated.
+    #[arg(long, value_name = "DD1,DD2,DPSI", allow_hyphen_values = true)]
+    pub qdot: String,
+    /// Scenario file whose model parameters to use (default: the paper's).
+    #[arg(long, value_name = "FILE.toml")]
+    pub config: Option<PathBuf>,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `biped observability`.
+#[derive(Args, Debug)]
+pub struct ObservabilityArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Steps walked on the true state before the recorded (nominal) step.
+    #[arg(long, default_value_t = 30)]
+    pub warmup: usize,
+    /// Write determinants.csv and observability.json here.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}

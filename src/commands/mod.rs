@@ -1,0 +1,17 @@
+//! One module per subcommand.
+
+mod inspect;
+mod observability;
+mod simulate;
+
+use crate::cli::{Cli, Command};
+use anyhow::Result;
+
+/// Dispatches a parsed command line.
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Simulate(a) => simulate::run(&a),
+        Command::Inspect(a) => inspect::run(&a),
+        Command::Observability(a) => observability::run(&a),
+    }
+}

@@ -1,0 +1,159 @@
+//! `biped simulate`: the closed loop from a scenario's initial state.
+
+use crate::cli::SimulateArgs;
+use crate::config;
+use crate::output::{write_csv, write_json};
+use anyhow::Result;
+use biped_core::scenario::{FeedbackKind, Scenario};
+use biped_core::simulate::{LimitCycle, Recorder, RunSummary, Sample, StepRecord};
+use serde::Serialize;
+
+/// The JSON document of a run (stable; read by other tools).
+#[derive(Serialize)]
+pub struct SimulateReport<'a> {
+    /// Scenario name.
+    pub scenario: &'a str,
+    /// Feedback path.
+    pub feedback: &'a str,
+    /// `"walking"`, `"fell"`, ...
+    pub outcome: &'static str,
+    /// The outcome with its numbers (time, cause).
+    pub outcome_detail: &'a biped_core::simulate::Outcome,
+    /// Steps completed.
+    pub steps_completed: usize,
+    /// One record per step.
+    pub steps: &'a [StepRecord],
+    /// The period-one cycle if the last two steps agree within 1e-6 rad/s.
+    pub limit_cycle: Option<LimitCycle>,
+    /// True state at the end.
+    pub final_state: [f64; 6],
+    /// Estimate at the end.
+    pub final_estimate: [f64; 6],
+}
+
+/// Runs a scenario with a feedback path, keeping every `every`-th sample.
+pub fn run_scenario(
+    sc: &Scenario,
+    kind: FeedbackKind,
+    steps: usize,
+    every: usize,
+) -> Result<(RunSummary, Recorder)> {
+    let mut lp = sc
+        .closed_loop(kind)
+        .map_err(|e| crate::bad_input(format!("scenario `{}`: {e}", sc.name)))?;
+    let mut rec = Recorder::new(every);
+    let s = lp.run(
+        &sc.initial_true(),
+        Some(&sc.initial_estimate()),
+        steps,
+        &mut rec,
+    );
+    Ok((s, rec))
+}
+
+/// Header of trajectory.csv.
+pub const TRAJECTORY_HEADER: [&str; 22] = [
+    "t",
+    "step",
+    "ddelta1",
+    "ddelta2",
+    "dpsi",
+    "delta1",
+    "delta2",
+    "psi",
+    "ddelta1_hat",
+    "ddelta2_hat",
+    "dpsi_hat",
+    "delta1_hat",
+    "delta2_hat",
+    "psi_hat",
+    "torque1",
+    "torque2",
+    "v1",
+    "v2",
+    "det",
+    "swing_foot_height",
+    "psi_error",
+    "dpsi_error",
+];
+
+/// One row of trajectory.csv.
+pub fn trajectory_row(s: &Sample) -> Vec<f64> {
+    let mut r = vec![s.t, s.step as f64];
+    r.extend_from_slice(&s.x);
+    r.extend_from_slice(&s.x_hat);
+    r.extend_from_slice(&s.torque);
+    r.extend_from_slice(&s.v);
+    r.push(s.det);
+    r.push(s.swing_foot_height);
+    r.push(s.x[5] - s.x_hat[5]);
+    r.push(s.x[2] - s.x_hat[2]);
+    r
+}
+
+pub fn run(a: &SimulateArgs) -> Result<()> {
+    if a.steps == 0 {
+        return Err(crate::bad_input("--steps 0: must be >= 1"));
+    }
+    if a.steps > 100_000 {
+        return Err(crate::bad_input(format!(
+            "--steps {}: at most 100000",
+            a.steps
+        )));
+    }
+    if a.record_every == 0 {
+        return Err(crate::bad_input("--record-every 0: must be >= 1"));
+    }
+    let mut sc = config::load(&a.scenario)?;
+    let kind = config::apply(&mut sc, &a.run)?;
+    let every = if a.out.is_some() { a.record_every } else { 0 };
+    let (summary, rec) = run_scenario(&sc, kind, a.steps, every)?;
+    let report = SimulateReport {
+        scenario: &sc.name,
+        feedback: config::feedback_name(kind),
+        outcome: summary.outcome.name(),
+        outcome_detail: &summary.outcome,
+        steps_completed: summary.steps_completed,
+        steps: &rec.steps,
+        limit_cycle: LimitCycle::detect(&rec.steps, 1e-6),
+        final_state: summary.final_state,
+        final_estimate: summary.final_estimate,
+    };
+    if let Some(dir) = &a.out {
+        write_csv(
+            &dir.join("trajectory.csv"),
+            &TRAJECTORY_HEADER,
+            rec.samples.iter().map(trajectory_row),
+        )?;
+        write_json(&dir.join("summary.json"), &report)?;
+    }
+    if a.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!(
+            "scenario {} with {} feedback: {} after {} step(s)",
+            sc.name, report.feedback, report.outcome, report.steps_completed
+        );
+        for r in &rec.steps {
+            println!(
+                "step {:3}  T = {:.4} s  thetadot1- = {:+.8} rad/s  |v| = {:.1e}  e_psi = {:+.1e}  e_dpsi = {:+.1e}",
+                r.index,
+                r.duration,
+                r.thetadot1_minus,
+                r.output_norm_at_impact,
+                r.psi_error_at_impact,
+                r.dpsi_error_at_impact
+            );
+        }
+        match report.limit_cycle {
+            Some(c) => println!(
+                "limit cycle: thetadot1- = {:.8} rad/s, period {:.5} s, step {:.5} m, speed {:.5} m/s",
+                c.thetadot1_minus, c.period, c.step_length, c.speed
+            ),
+            None => println!(
+                "no period-one cycle detected (last two steps differ by more than 1e-6 rad/s)"
+            ),
+        }
+    }
+    Ok(())
+}
