@@ -3,6 +3,7 @@
 # same model, controller, sample rate and impact handling (bench/baseline/biped_baseline.py).
 #
 # Usage: bench/compare.sh [STEPS]   (default 10)
+#        RUST_SIDE=example bench/compare.sh   (time the crate's `walk` example instead of the CLI)
 #
 # 1. creates bench/.venv with pinned numpy and scipy if missing;
 # 2. builds the Rust CLI and runs it once untimed (so neither compilation nor a cold cache is
@@ -54,15 +55,18 @@ echo "building the Rust CLI (release)" >&2
 TARGET_DIR="${CARGO_TARGET_DIR:-$ROOT/target}"
 BIN="$TARGET_DIR/release/biped"
 RUST_ARGS=(simulate --scenario paper-smo --feedback true-state --steps "$STEPS" --json)
-RUST_KIND=cli
+RUST_KIND="${RUST_SIDE:-cli}"
+[[ "$RUST_KIND" == cli || "$RUST_KIND" == example ]] || die "RUST_SIDE must be cli or example"
 # Untimed first run: compiles if needed and warms the binary.
-if ! { cargo build --release -q --bin biped 2>"$WORK/rust.err" \
+if [[ "$RUST_KIND" == cli ]] && ! { cargo build --release -q --bin biped 2>"$WORK/rust.err" \
         && "$BIN" "${RUST_ARGS[@]}" >"$WORK/rust.out" 2>"$WORK/rust.err"; }; then
     # The CLI (or its `simulate`) is missing or failed: fall back to the crate's example, which
     # prints one line per step with td1-=<value> (8 decimals, enough for a 1e-6 check).
     echo "note: the CLI 'biped ${RUST_ARGS[*]}' failed: $(head -c 400 "$WORK/rust.err")" >&2
     echo "note: falling back to the walk example" >&2
     RUST_KIND=example
+fi
+if [[ "$RUST_KIND" == example ]]; then
     cargo build --release -q -p biped-core --example walk
     BIN="$TARGET_DIR/release/examples/walk"
     RUST_ARGS=(paper-smo true-state "$STEPS")
@@ -75,7 +79,7 @@ t1="$(now)"
 RUST_S="$(elapsed "$t0" "$t1")"
 
 # --- Python side -------------------------------------------------------------------------------
-echo "running the Python baseline ($STEPS steps; about 5 s a step)" >&2
+echo "running the Python baseline ($STEPS steps; a few seconds a step)" >&2
 t0="$(now)"
 "$PY" "$BENCH_DIR/baseline/biped_baseline.py" --steps "$STEPS" --json >"$WORK/python.json"
 t1="$(now)"

@@ -21,6 +21,15 @@ pub enum Command {
     Inspect(InspectArgs),
     /// Determinants of the observability maps along a nominal step (Figs. 2, 9, 10).
     Observability(ObservabilityArgs),
+    /// Print a built-in scenario as TOML (a starting point for your own --config file).
+    Scenario(ScenarioShowArgs),
+}
+
+/// `biped scenario`.
+#[derive(Args, Debug)]
+pub struct ScenarioShowArgs {
+    /// paper-smo or paper-step-by-step.
+    pub name: String,
 }
 
 /// Where the scenario comes from.

@@ -26,7 +26,7 @@ What is mirrored, file by file (crates/biped-core/src/):
   next sample with that torque held, stopping at the guard event. At an impact the impact map is
   applied and the sampling clock restarts at the impact time (a sample is taken at once).
 
-Usage: biped_baseline.py [--steps N] [--json] [--method DOP853|RK45]
+Usage: biped_baseline.py [--steps N] [--json] [--method RK45|DOP853]
 """
 
 from __future__ import annotations
@@ -297,7 +297,7 @@ def fall_check(x, t):
         raise RunEnded(f"fell at t={t}: torso angle {x[5]:.3f} rad")
 
 
-def run(steps, records, method="DOP853"):
+def run(steps, records, method="RK45"):
     """Walks `steps` steps, appending one record per impact to `records`."""
     h = 1.0 / SAMPLE_RATE
     t = 0.0
@@ -336,9 +336,9 @@ def main(argv=None):
     ap.add_argument("--json", action="store_true", help="print the result as JSON")
     ap.add_argument(
         "--method",
-        default="DOP853",
+        default="RK45",
         choices=["DOP853", "RK45"],
-        help="solve_ivp method (default DOP853)",
+        help="solve_ivp method (default RK45, the same Dormand-Prince 5(4) pair as the Rust integrator)",
     )
     args = ap.parse_args(argv)
     if args.steps < 1:

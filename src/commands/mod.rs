@@ -13,5 +13,16 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Simulate(a) => simulate::run(&a),
         Command::Inspect(a) => inspect::run(&a),
         Command::Observability(a) => observability::run(&a),
+        Command::Scenario(a) => {
+            let sc = biped_core::scenario::Scenario::builtin(&a.name).ok_or_else(|| {
+                crate::bad_input(format!(
+                    "unknown scenario `{}` (built-in: {})",
+                    a.name,
+                    biped_core::scenario::Scenario::BUILTIN.join(", ")
+                ))
+            })?;
+            print!("{}", toml::to_string(&sc)?);
+            Ok(())
+        }
     }
 }

@@ -33,7 +33,7 @@ pub enum EpsilonScaling {
 
 /// Gains and set points of the controller (section IV.2.1 / IV.3.2 values by default).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct ControllerParams {
     /// `α` in `(0, 1)`: exponent of the finite-time feedback.
     pub alpha: f64,

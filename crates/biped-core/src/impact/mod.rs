@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 /// impact happens when the swing leg's absolute angle reaches `δ2f + ψ_d` (sections III, IV.2.1:
 /// `δ2f = -2.3562`, `ψ_d = -0.5236` rad).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct Gait {
     /// `δ2f`: relative angle of the swing leg at impact on the nominal gait (rad).
     pub delta2f: f64,

@@ -33,7 +33,7 @@ pub enum ModelError {
 /// Physical parameters. Index 1 is the stance leg, 2 the swing leg, 3 the torso. `Default` is
 /// the paper's set (section IV.2.1), derived from the prototype RABBIT.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct BipedParams {
     /// `m1`: mass of leg 1 (kg).
     pub m1: f64,

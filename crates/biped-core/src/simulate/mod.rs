@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 
 /// Settings of a closed-loop run.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct SimConfig {
     /// Rate of the observer/controller loop (Hz).
     pub sample_rate: f64,
