@@ -42,12 +42,7 @@ pub fn run_scenario(
         .closed_loop(kind)
         .map_err(|e| crate::bad_input(format!("scenario `{}`: {e}", sc.name)))?;
     let mut rec = Recorder::new(every);
-    let s = lp.run(
-        &sc.initial_true(),
-        Some(&sc.initial_estimate()),
-        steps,
-        &mut rec,
-    );
+    let s = lp.run(&sc.initial_true(), steps, &mut rec);
     Ok((s, rec))
 }
 

@@ -18,7 +18,7 @@ fn main() {
     }
     let mut lp = sc.closed_loop(kind).unwrap();
     let mut rec = Recorder::new(50);
-    lp.run(&sc.initial_true(), None, steps, &mut rec);
+    lp.run(&sc.initial_true(), steps, &mut rec);
     for s in &rec.samples {
         println!(
             "{:.4} st{} e=[{:+.2e} {:+.2e} {:+.2e} | {:+.2e} {:+.2e} {:+.2e}] det={:+.3e}",

@@ -26,12 +26,7 @@ fn main() {
     let mut lp = sc.closed_loop(kind).expect("valid scenario");
     let mut rec = Recorder::new(0);
     let t0 = std::time::Instant::now();
-    let s = lp.run(
-        &sc.initial_true(),
-        Some(&sc.initial_estimate()),
-        steps,
-        &mut rec,
-    );
+    let s = lp.run(&sc.initial_true(), steps, &mut rec);
     let el = t0.elapsed();
     for r in &rec.steps {
         println!(

@@ -137,7 +137,8 @@ mod tests {
         let x = solve_vec(&a, &b).unwrap();
         let y = a.lu().solve(&b).unwrap();
         assert!((x - y).norm() < 1e-14);
-        assert!((determinant(&a) - a.determinant()).abs() < 1e-13);
+        let d: f64 = determinant(&a);
+        assert!((d - a.determinant()).abs() < 1e-13);
     }
 
     #[test]

@@ -35,4 +35,9 @@ pub mod scenario;
 pub mod simulate;
 
 pub use ad::Scalar;
+
+/// The README's Rust examples are compiled and run as doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../../../README.md")]
+pub struct ReadmeDoctests;
 pub use model::{BipedModel, BipedParams, State};

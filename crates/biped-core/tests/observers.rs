@@ -30,12 +30,7 @@ fn cases() -> Vec<Case> {
 fn run(sc: &Scenario, kind: FeedbackKind, steps: usize) -> (Outcome, Vec<StepRecord>) {
     let mut lp = sc.closed_loop(kind).unwrap();
     let mut rec = Recorder::new(0);
-    let s = lp.run(
-        &sc.initial_true(),
-        Some(&sc.initial_estimate()),
-        steps,
-        &mut rec,
-    );
+    let s = lp.run(&sc.initial_true(), steps, &mut rec);
     (s.outcome, rec.steps)
 }
 

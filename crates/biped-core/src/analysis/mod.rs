@@ -44,7 +44,7 @@ pub fn nominal_step(
         samples: Vec::new(),
         record: None,
     };
-    let s = lp.run(&scenario.initial_true(), None, warmup, &mut keep);
+    let s = lp.run(&scenario.initial_true(), warmup, &mut keep);
     Ok((s, keep))
 }
 

@@ -58,14 +58,28 @@ impl Gait {
                 "must be finite with |psi_d| < pi/2 (an upright torso)",
             );
         }
-        // θ2f = δ2f + ψ_d + π is the swing leg's angle from the downward vertical at impact; a
-        // forward step needs it in (0, π/2).
-        let theta2f = self.delta2f + self.psi_d + std::f64::consts::PI;
-        if !self.delta2f.is_finite() || theta2f <= 0.0 || theta2f >= std::f64::consts::FRAC_PI_2 {
+        if !self.delta2f.is_finite() || self.delta2f.abs() >= std::f64::consts::PI {
             return bad(
                 "delta2f",
                 self.delta2f,
-                "the swing leg's angle at impact, delta2f + psi_d + pi, must lie in (0, pi/2) rad (a forward step)",
+                "must be finite and lie in (-pi, pi) rad, the model's configuration domain",
+            );
+        }
+        // θ2f = δ2f + ψ_d + π is the swing leg's angle from the downward vertical at impact; a
+        // forward step needs it in (0, π/2).
+        let theta2f = self.delta2f + self.psi_d + std::f64::consts::PI;
+        if theta2f <= 0.0 || theta2f >= std::f64::consts::FRAC_PI_2 {
+            let why = if theta2f <= 0.0 {
+                "a backward step"
+            } else {
+                "a swing leg at or above horizontal"
+            };
+            return bad(
+                "delta2f",
+                self.delta2f,
+                &format!(
+                    "gives the swing leg's angle at impact delta2f + psi_d + pi = {theta2f:.4} rad, which must lie in (0, pi/2) rad (this would be {why})"
+                ),
             );
         }
         Ok(())

@@ -138,32 +138,27 @@ impl BipedParams {
                 return bad(field, value, "must be >= 0");
             }
         }
-        if self.s1 > self.l1 {
-            return bad(
-                "s1",
-                self.s1,
-                "centre of mass outside leg 1 (must be <= l1)",
-            );
-        }
-        if self.s2 > self.l2 {
-            return bad(
-                "s2",
-                self.s2,
-                "centre of mass outside leg 2 (must be <= l2)",
-            );
-        }
-        if self.s3 > self.l3 {
-            return bad(
-                "s3",
-                self.s3,
-                "centre of mass outside the torso (must be <= l3)",
-            );
+        for (field, s, link, l_name, l) in [
+            ("s1", self.s1, "leg 1", "l1", self.l1),
+            ("s2", self.s2, "leg 2", "l2", self.l2),
+            ("s3", self.s3, "the torso", "l3", self.l3),
+        ] {
+            if s > l {
+                return bad(
+                    field,
+                    s,
+                    &format!("centre of mass outside {link}: must be <= {l_name} = {l} m"),
+                );
+            }
         }
         if (self.l1 - self.l2).abs() > 1e-12 {
             return bad(
                 "l2",
                 self.l2,
-                "the legs must have equal length (the gait and the leg relabelling at impact assume identical legs)",
+                &format!(
+                    "must equal l1 = {} m (the gait and the leg relabelling at impact assume identical legs)",
+                    self.l1
+                ),
             );
         }
         Ok(())

@@ -76,8 +76,9 @@ pub trait StateObserver: Send {
         dt: f64,
     ) -> Result<(), ObserverFault>;
     /// The robot sensed a foot contact `dt` after the last sample: predict the estimate to the
-    /// contact and apply the impact map to it (eq. 25), starting a new step.
-    fn impact(&mut self, torque: &Vector2<f64>, dt: f64) -> Result<(), ObserverFault>;
+    /// contact and apply the impact map to it (eq. 25), starting a new step. Returns the
+    /// estimate just before the impact, `x̂⁻`.
+    fn impact(&mut self, torque: &Vector2<f64>, dt: f64) -> Result<StateVector, ObserverFault>;
     /// Diagnostics at the last sample.
     fn diagnostics(&self) -> ObserverDiagnostics;
 }

@@ -453,7 +453,7 @@ impl StateObserver for StepByStepObserver {
         Ok(())
     }
 
-    fn impact(&mut self, torque: &Vector2<f64>, dt: f64) -> Result<(), ObserverFault> {
+    fn impact(&mut self, torque: &Vector2<f64>, dt: f64) -> Result<StateVector, ObserverFault> {
         let pred = predict(&self.model, &self.x_hat, torque, dt);
         let r = self.model.impact(&pred).ok_or_else(|| ObserverFault {
             cause: "impact map singular at the estimate".into(),
@@ -471,7 +471,7 @@ impl StateObserver for StepByStepObserver {
         self.switched = false;
         self.last = None;
         self.diag.indices = [3, 3];
-        Ok(())
+        Ok(pred)
     }
 
     fn diagnostics(&self) -> ObserverDiagnostics {

@@ -353,7 +353,7 @@ impl StateObserver for TwistingObserver {
         Ok(())
     }
 
-    fn impact(&mut self, torque: &Vector2<f64>, dt: f64) -> Result<(), ObserverFault> {
+    fn impact(&mut self, torque: &Vector2<f64>, dt: f64) -> Result<StateVector, ObserverFault> {
         let pred = predict(&self.model, &self.x_hat, torque, dt);
         let r = self.model.impact(&pred).ok_or_else(|| ObserverFault {
             cause: "impact map singular at the estimate".into(),
@@ -361,7 +361,7 @@ impl StateObserver for TwistingObserver {
         self.x_hat = r.x_plus;
         self.prev_err = Vector2::zeros();
         self.last = None;
-        Ok(())
+        Ok(pred)
     }
 
     fn diagnostics(&self) -> ObserverDiagnostics {

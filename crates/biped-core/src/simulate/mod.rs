@@ -48,6 +48,11 @@ pub struct SimConfig {
     pub output_tolerance: f64,
 }
 
+/// Largest accepted `sample_rate` (Hz).
+const MAX_SAMPLE_RATE: f64 = 1e7;
+/// Largest accepted `max_step_duration` (s).
+const MAX_STEP_DURATION: f64 = 100.0;
+
 fn default_psi_tol() -> f64 {
     1e-3
 }
@@ -83,6 +88,14 @@ impl SimConfig {
         if !(self.sample_rate > 0.0 && self.sample_rate.is_finite()) {
             return bad("sample_rate", self.sample_rate, "must be > 0 Hz and finite");
         }
+        // Upper bounds that keep a run finite: a faster loop or a longer step would take hours.
+        if self.sample_rate > MAX_SAMPLE_RATE {
+            return bad(
+                "sample_rate",
+                self.sample_rate,
+                "must be at most 1e7 Hz (1000 times the paper's 10 kHz)",
+            );
+        }
         if !(self.max_step_duration > 0.0 && self.max_step_duration.is_finite()) {
             return bad(
                 "max_step_duration",
@@ -90,16 +103,25 @@ impl SimConfig {
                 "must be > 0 s and finite",
             );
         }
+        if self.max_step_duration > MAX_STEP_DURATION {
+            return bad(
+                "max_step_duration",
+                self.max_step_duration,
+                "must be at most 100 s (the paper's steps last about 0.5 s)",
+            );
+        }
         if !(self.friction >= 0.0 && self.friction.is_finite()) {
             return bad("friction", self.friction, "must be >= 0 N.m and finite");
         }
         let t = &self.tolerances;
-        if !(t.rtol > 0.0 && t.atol > 0.0 && t.h_min > 0.0) {
-            return bad(
-                "tolerances",
-                t.rtol.min(t.atol).min(t.h_min),
-                "must all be > 0",
-            );
+        for (f, v) in [
+            ("tolerances.rtol", t.rtol),
+            ("tolerances.atol", t.atol),
+            ("tolerances.h_min", t.h_min),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
+                return bad(f, v, "must be > 0 and finite");
+            }
         }
         for (f, v) in [
             ("psi_tolerance", self.psi_tolerance),
@@ -205,6 +227,12 @@ pub struct StepRecord {
     pub thetadot1_minus: f64,
     /// True pre-impact state `[δ̇1, δ̇2, ψ̇, δ1, δ2, ψ]`.
     pub x_minus: [f64; 6],
+    /// Estimated pre-impact state (the observer's estimate predicted to the contact instant;
+    /// equal to `x_minus` for true-state feedback).
+    pub x_hat_minus: [f64; 6],
+    /// Estimated `θ̂̇1⁻ = δ̂̇1 + ψ̂̇` just before the impact (rad/s), the argument of the
+    /// restricted Poincaré map λ (section IV.2.2).
+    pub thetadot1_hat_minus: f64,
     /// Norm of the true outputs `h(x)` at the impact (rad).
     pub output_norm_at_impact: f64,
     /// Largest applied torque magnitude during the step (N·m).
@@ -471,14 +499,9 @@ impl ClosedLoop {
 
     /// Runs the loop from the paper's kind of initial condition: the true and estimated states
     /// just *before* an impact (section IV.2.2, Fig. 6; see `docs/conventions.md`). The impact
-    /// map is applied to both, then `steps` steps are walked.
-    pub fn run(
-        &mut self,
-        x0_minus: &State,
-        xhat0_minus: Option<&State>,
-        steps: usize,
-        hooks: &mut dyn SimHooks,
-    ) -> RunSummary {
+    /// map is applied to both (the observer holds its initial estimate), then `steps` steps are
+    /// walked.
+    pub fn run(&mut self, x0_minus: &State, steps: usize, hooks: &mut dyn SimHooks) -> RunSummary {
         let h = 1.0 / self.config.sample_rate;
         let mut sensor = Sensor::new(self.config.sensor, self.model.params.gear_ratio);
         let mut ig = Dopri5::<6>::new(self.config.tolerances, h);
@@ -486,7 +509,6 @@ impl ClosedLoop {
             Feedback::Observer(o) => o.uses_velocities(),
             Feedback::TrueState => true,
         };
-        let _ = xhat0_minus; // the observer was built with its initial estimate
         let mut t = 0.0;
         let finish =
             |outcome: Outcome, done: usize, x: &StateVector, xh: &StateVector| RunSummary {
@@ -506,7 +528,12 @@ impl ClosedLoop {
         if let Feedback::Observer(o) = &mut self.feedback
             && let Err(e) = o.impact(&torque, 0.0)
         {
-            return finish(Outcome::ObserverFault { t, cause: e.cause }, 0, &x, &x);
+            return finish(
+                Outcome::ObserverFault { t, cause: e.cause },
+                0,
+                &x,
+                &o.estimate(),
+            );
         }
         for index in 1..=steps {
             let t_start = t;
@@ -619,7 +646,7 @@ impl ClosedLoop {
                     return finish(Outcome::NoImpact { t }, index - 1, &x, &xh);
                 }
             };
-            // Impact.
+            // Impact: the plant's, then the observer's (it senses the contact at once).
             let Some(imp) = self.model.impact(&x_minus) else {
                 return finish(
                     Outcome::ImpactFault { t: t_i },
@@ -628,13 +655,27 @@ impl ClosedLoop {
                     &x_minus,
                 );
             };
+            let xhat_minus = match &mut self.feedback {
+                Feedback::TrueState => x_minus,
+                Feedback::Observer(o) => match o.impact(&torque, t_i - t_sample) {
+                    Ok(e) => e,
+                    Err(e) => {
+                        return finish(
+                            Outcome::ObserverFault {
+                                t: t_i,
+                                cause: e.cause,
+                            },
+                            index - 1,
+                            &x_minus,
+                            &o.estimate(),
+                        );
+                    }
+                },
+            };
             let qm = Vector3::new(x_minus[3], x_minus[4], x_minus[5]);
             let kin = self.model.kinematics(&qm);
-            let xhat_last = match &self.feedback {
-                Feedback::TrueState => x_minus,
-                Feedback::Observer(o) => o.estimate(),
-            };
             let sm = State::from_vector(&x_minus);
+            let shm = State::from_vector(&xhat_minus);
             let record = StepRecord {
                 index,
                 t_start,
@@ -642,6 +683,8 @@ impl ClosedLoop {
                 duration: t_i - t_start,
                 thetadot1_minus: sm.theta1_dot(),
                 x_minus: sm.to_paper(),
+                x_hat_minus: shm.to_paper(),
+                thetadot1_hat_minus: shm.theta1_dot(),
                 output_norm_at_impact: self.controller.output(&x_minus).norm(),
                 max_abs_torque: max_torque,
                 saturated_samples: saturated,
@@ -651,8 +694,8 @@ impl ClosedLoop {
                 impulse: [imp.impulse[0], imp.impulse[1]],
                 friction_ratio: imp.friction_ratio(),
                 impact_feasible: imp.is_feasible(),
-                psi_error_at_impact: x_minus[5] - xhat_last[5],
-                dpsi_error_at_impact: x_minus[2] - xhat_last[2],
+                psi_error_at_impact: x_minus[5] - xhat_minus[5],
+                dpsi_error_at_impact: x_minus[2] - xhat_minus[2],
                 observer_converged_at: obs_since.0,
                 controller_converged_at: ctl_since.0,
                 switched_at,
@@ -660,11 +703,6 @@ impl ClosedLoop {
             hooks.step(&record);
             x = imp.x_plus;
             t = t_i;
-            if let Feedback::Observer(o) = &mut self.feedback
-                && let Err(e) = o.impact(&torque, t_i - t_sample)
-            {
-                return finish(Outcome::ObserverFault { t, cause: e.cause }, index, &x, &x);
-            }
         }
         let xh = match &self.feedback {
             Feedback::TrueState => x,
