@@ -23,6 +23,95 @@ pub enum Command {
     Observability(ObservabilityArgs),
     /// Print a built-in scenario as TOML (a starting point for your own --config file).
     Scenario(ScenarioShowArgs),
+    /// The restricted Poincaré map λ of section IV.2.2 (Fig. 7), its fixed point and slope.
+    Poincare(PoincareArgs),
+    /// The full return map on the impact surface: fixed point, Jacobian eigenvalues.
+    ReturnMap(ReturnMapArgs),
+    /// Basin of attraction over initial estimation errors (Fig. 8), in parallel, shardable.
+    Basin(BasinArgs),
+    /// Join the outputs of `basin --shard K/N` runs into the output of the whole grid.
+    Merge(MergeArgs),
+}
+
+/// `biped basin`.
+#[derive(Args, Debug)]
+pub struct BasinArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Observer of the loop (default: the scenario's).
+    #[arg(long, value_enum)]
+    pub observer: Option<ObserverArg>,
+    /// Grid size NPSIxNDPSIxNTHETA over ψ in [0.8, 1.2] ψ_d, ψ̇ in [-0.1, 0.1] rad/s,
+    /// θ̂̇1(T_I⁰) in [-3, -0.5] rad/s.
+    #[arg(long, default_value = "5x5x11")]
+    pub grid: String,
+    /// Steps walked from each point.
+    #[arg(long, default_value_t = 25)]
+    pub max_steps: usize,
+    /// Run only shard K of N (1-based), e.g. 3/8, for a cluster job array.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
+    /// Write basin.csv and basin.json here.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `biped merge`.
+#[derive(Args, Debug)]
+pub struct MergeArgs {
+    /// Output directories of the shards.
+    #[arg(required = true)]
+    pub dirs: Vec<PathBuf>,
+    /// Where to write the merged basin.csv and basin.json.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+}
+
+/// `biped poincare`.
+#[derive(Args, Debug)]
+pub struct PoincareArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Observer of the loop (default: the scenario's; none = true-state feedback).
+    #[arg(long, value_enum)]
+    pub observer: Option<ObserverArg>,
+    /// Lowest θ̂̇1(T_I⁰) of the grid (rad/s).
+    #[arg(long, default_value_t = -3.0, allow_hyphen_values = true)]
+    pub from: f64,
+    /// Highest θ̂̇1(T_I⁰) of the grid (rad/s).
+    #[arg(long, default_value_t = -0.5, allow_hyphen_values = true)]
+    pub to: f64,
+    /// Number of grid points.
+    #[arg(long, default_value_t = 51)]
+    pub points: usize,
+    /// Error ψ - ψ̂ of the real state at T_I⁰ (rad; default: the scenario's initial error).
+    #[arg(long, allow_hyphen_values = true)]
+    pub psi_error: Option<f64>,
+    /// Error ψ̇ - ψ̂̇ at T_I⁰ (rad/s; default: the scenario's).
+    #[arg(long, allow_hyphen_values = true)]
+    pub dpsi_error: Option<f64>,
+    /// Write lambda.csv and poincare.json here.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `biped return-map`.
+#[derive(Args, Debug)]
+pub struct ReturnMapArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Observer of the loop (none = true-state feedback, the default).
+    #[arg(long, value_enum)]
+    pub observer: Option<ObserverArg>,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `biped scenario`.

@@ -4,6 +4,8 @@
 //! Exit codes: 0 when the command ran (a gait that falls is a result, reported in its
 //! `"outcome"`), 2 for bad input (arguments, configuration, states), 1 for anything else.
 
+#![allow(clippy::approx_constant)]
+
 mod cli;
 mod commands;
 mod config;

@@ -1,7 +1,9 @@
 //! One module per subcommand.
 
+mod basin;
 mod inspect;
 mod observability;
+mod poincare;
 mod simulate;
 
 use crate::cli::{Cli, Command};
@@ -13,6 +15,10 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Simulate(a) => simulate::run(&a),
         Command::Inspect(a) => inspect::run(&a),
         Command::Observability(a) => observability::run(&a),
+        Command::Poincare(a) => poincare::run(&a),
+        Command::ReturnMap(a) => poincare::run_return_map(&a),
+        Command::Basin(a) => basin::run(&a),
+        Command::Merge(a) => basin::merge(&a),
         Command::Scenario(a) => {
             let sc = biped_core::scenario::Scenario::builtin(&a.name).ok_or_else(|| {
                 crate::bad_input(format!(

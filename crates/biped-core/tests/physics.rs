@@ -1,5 +1,6 @@
 //! Physics invariants of the swing dynamics and the impact map, and reference values from the
 //! independent symbolic derivation (`docs/derivation/derive_model.py`).
+#![allow(clippy::approx_constant)]
 
 use approx::assert_relative_eq;
 use biped_core::BipedModel;

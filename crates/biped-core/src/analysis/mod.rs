@@ -1,6 +1,7 @@
 //! Analyses built on the closed loop: the nominal step and the observability determinants along
 //! it (Figs. 2, 9, 10), Poincaré maps, fixed points and basins of attraction (section IV.2.2).
 
+pub mod basin;
 pub mod poincare;
 
 use crate::model::State;

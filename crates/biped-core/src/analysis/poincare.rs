@@ -1,1 +1,438 @@
-//! Poincaré maps (filled in by the stability analysis).
+//! The restricted Poincaré map λ of section IV.2.2 (Proposition 4, Fig. 7) and the full return
+//! map on the impact surface.
+//!
+//! λ: start on the estimated zero-dynamics-and-impact manifold `Ŝ ∩ Ẑ` at `p(θ̂̇1)` (eq. 30),
+//! with the real state carrying the scenario's initial errors on `ψ` and `ψ̇`; apply the impact
+//! map to both; walk two steps of the observer-based loop; each step must end with
+//! `T_O ≤ T_C < T_I`. Then `λ(θ̂̇1(T_I¹)) = θ̂̇1(T_I²)`.
+
+use crate::impact::Gait;
+use crate::model::State;
+use crate::scenario::{FeedbackKind, Scenario, ScenarioError};
+use crate::simulate::{Outcome, Recorder, StepRecord, dopri::find_root};
+use nalgebra::{DMatrix, SVector};
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// `p(θ̇1)` of eq. (30): the point of `Ŝ ∩ Ẑ` (impact surface, outputs and their derivatives
+/// zero) whose stance leg turns at `θ̇1`: `ψ = ψ_d`, `ψ̇ = 0`, `δ2 = δ2f`, the mirror `θ1 = -θ2`
+/// and `θ̇1 = -θ̇2`.
+pub fn manifold_point(gait: &Gait, thetadot1: f64) -> State {
+    let pi = std::f64::consts::PI;
+    let delta1f = -gait.delta2f - 2.0 * gait.psi_d - 2.0 * pi;
+    State::from_paper([
+        thetadot1,
+        -thetadot1,
+        0.0,
+        delta1f,
+        gait.delta2f,
+        gait.psi_d,
+    ])
+}
+
+/// One evaluation of λ.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct LambdaPoint {
+    /// `θ̂̇1(T_I⁰)`: the grid value, estimated stance-leg velocity before the initial impact.
+    pub thetadot1_initial: f64,
+    /// `θ̂̇1(T_I¹)`: the argument of λ (rad/s), `None` if undefined.
+    pub thetadot1: Option<f64>,
+    /// `λ = θ̂̇1(T_I²)` (rad/s), `None` if undefined.
+    pub lambda: Option<f64>,
+    /// Why λ is undefined here, `None` if it is defined.
+    pub reason: Option<String>,
+}
+
+fn check_step(r: &StepRecord) -> Option<String> {
+    match (r.observer_converged_at, r.controller_converged_at) {
+        (None, _) => Some(format!(
+            "observer not converged before impact {} (|e_psi| = {:.1e} rad, |e_dpsi| = {:.1e} rad/s)",
+            r.index,
+            r.psi_error_at_impact.abs(),
+            r.dpsi_error_at_impact.abs()
+        )),
+        (_, None) => Some(format!(
+            "controller not converged before impact {} (|v| = {:.1e} rad{})",
+            r.index,
+            r.output_norm_at_impact,
+            if r.saturated_samples > 0 {
+                format!(", torque saturated for {} samples", r.saturated_samples)
+            } else {
+                String::new()
+            }
+        )),
+        (Some(to), Some(tc)) if to > tc => Some(format!(
+            "observer converged after the controller in step {} (T_O = {to:.4} s > T_C = {tc:.4} s)",
+            r.index
+        )),
+        _ => None,
+    }
+}
+
+/// The scenario's initial estimation errors on `ψ` and `ψ̇` (true minus estimated).
+pub fn scenario_errors(sc: &Scenario) -> (f64, f64) {
+    let t = sc.initial.true_state;
+    let e = sc.initial.estimate;
+    (t[5] - e[5], t[2] - e[2])
+}
+
+/// Runs the closed loop from `p(θ̂̇1)` with errors `(e_psi, e_dpsi)` on the real state for
+/// `steps` steps.
+pub fn run_from_manifold(
+    sc: &Scenario,
+    kind: FeedbackKind,
+    thetadot1: f64,
+    errors: (f64, f64),
+    steps: usize,
+) -> Result<(Outcome, Vec<StepRecord>), ScenarioError> {
+    let est = manifold_point(&sc.gait, thetadot1);
+    let mut truth = est;
+    truth.q[2] += errors.0;
+    truth.qdot[2] += errors.1;
+    let mut s = sc.clone();
+    s.initial.estimate = est.to_paper();
+    s.initial.true_state = truth.to_paper();
+    let mut lp = s.closed_loop(kind)?;
+    let mut rec = Recorder::new(0);
+    let out = lp.run(&truth, steps, &mut rec);
+    Ok((out.outcome, rec.steps))
+}
+
+/// λ at one grid point.
+pub fn lambda_at(
+    sc: &Scenario,
+    kind: FeedbackKind,
+    thetadot1_initial: f64,
+    errors: (f64, f64),
+) -> Result<LambdaPoint, ScenarioError> {
+    let (outcome, steps) = run_from_manifold(sc, kind, thetadot1_initial, errors, 2)?;
+    let undefined = |reason: String| LambdaPoint {
+        thetadot1_initial,
+        thetadot1: None,
+        lambda: None,
+        reason: Some(reason),
+    };
+    if steps.len() < 2 {
+        return Ok(undefined(format!(
+            "no impact in step {}: {}",
+            steps.len() + 1,
+            outcome_text(&outcome)
+        )));
+    }
+    for r in &steps {
+        if let Some(why) = check_step(r) {
+            return Ok(undefined(why));
+        }
+    }
+    Ok(LambdaPoint {
+        thetadot1_initial,
+        thetadot1: Some(steps[0].thetadot1_hat_minus),
+        lambda: Some(steps[1].thetadot1_hat_minus),
+        reason: None,
+    })
+}
+
+fn outcome_text(o: &Outcome) -> String {
+    match o {
+        Outcome::Fell { t, reason } => format!("fell at t = {t:.4} s ({reason})"),
+        Outcome::NoImpact { t } => format!("no impact before t = {t:.4} s"),
+        Outcome::LeftDomain { t } => format!("left the model's domain at t = {t:.4} s"),
+        Outcome::IntegrationFailed { t, cause } => {
+            format!("integration failed at t = {t:.4} s: {cause}")
+        }
+        Outcome::ControlFault { t, cause } => format!("control fault at t = {t:.4} s: {cause}"),
+        Outcome::ObserverFault { t, cause } => format!("observer fault at t = {t:.4} s: {cause}"),
+        Outcome::ImpactFault { t } => format!("impact map singular at t = {t:.4} s"),
+        Outcome::Walking => "walking".into(),
+    }
+}
+
+/// λ sampled on a grid, with its fixed point.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct LambdaMap {
+    /// The samples, in grid order.
+    pub points: Vec<LambdaPoint>,
+    /// The fixed point `θ̂̇1* = λ(θ̂̇1*)` (rad/s), if one was bracketed.
+    pub fixed_point: Option<f64>,
+    /// `dλ/dθ̂̇1` at the fixed point.
+    pub slope: Option<f64>,
+    /// `|slope| < 1`.
+    pub stable: Option<bool>,
+    /// Range of `θ̂̇1(T_I¹)` over which λ is defined (rad/s).
+    pub domain: Option<[f64; 2]>,
+    /// Range of the grid variable `θ̂̇1(T_I⁰)` over which λ is defined (rad/s).
+    pub initial_domain: Option<[f64; 2]>,
+    /// Errors on `ψ` (rad) and `ψ̇` (rad/s) of the real state at `T_I⁰`.
+    pub errors: [f64; 2],
+}
+
+/// Samples λ on `points` values of `θ̂̇1(T_I⁰)` in `[from, to]` (in parallel), then locates
+/// its fixed point by bracketing and root finding on `λ(x(a)) - x(a)`.
+pub fn lambda_map(
+    sc: &Scenario,
+    kind: FeedbackKind,
+    from: f64,
+    to: f64,
+    points: usize,
+    errors: (f64, f64),
+) -> Result<LambdaMap, ScenarioError> {
+    sc.validate()?;
+    let grid: Vec<f64> = (0..points)
+        .map(|i| {
+            if points == 1 {
+                from
+            } else {
+                from + (to - from) * i as f64 / (points - 1) as f64
+            }
+        })
+        .collect();
+    let pts: Vec<LambdaPoint> = grid
+        .par_iter()
+        .map(|&a| lambda_at(sc, kind, a, errors))
+        .collect::<Result<_, _>>()?;
+    let defined: Vec<&LambdaPoint> = pts.iter().filter(|p| p.lambda.is_some()).collect();
+    let range = |v: Vec<f64>| -> Option<[f64; 2]> {
+        if v.is_empty() {
+            None
+        } else {
+            Some([
+                v.iter().cloned().fold(f64::INFINITY, f64::min),
+                v.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+            ])
+        }
+    };
+    let domain = range(defined.iter().filter_map(|p| p.thetadot1).collect());
+    let initial_domain = range(defined.iter().map(|p| p.thetadot1_initial).collect());
+    // Bracket a sign change of g(a) = λ - x between neighbouring defined grid points.
+    let g_of = |p: &LambdaPoint| p.lambda.zip(p.thetadot1).map(|(l, x)| l - x);
+    let mut fixed_point = None;
+    let mut slope = None;
+    for w in pts.windows(2) {
+        let (Some(g0), Some(g1)) = (g_of(&w[0]), g_of(&w[1])) else {
+            continue;
+        };
+        if g0 == 0.0 || g0 * g1 < 0.0 {
+            let eval = |a: f64| {
+                lambda_at(sc, kind, a, errors)
+                    .ok()
+                    .and_then(|p| g_of(&p))
+                    .unwrap_or(f64::NAN)
+            };
+            let a_star = find_root(eval, w[0].thetadot1_initial, w[1].thetadot1_initial, 1e-9);
+            let h = 1e-4;
+            let (pp, pm, pc) = (
+                lambda_at(sc, kind, a_star + h, errors)?,
+                lambda_at(sc, kind, a_star - h, errors)?,
+                lambda_at(sc, kind, a_star, errors)?,
+            );
+            if let (Some(lp), Some(xp), Some(lm), Some(xm), Some(xc)) = (
+                pp.lambda,
+                pp.thetadot1,
+                pm.lambda,
+                pm.thetadot1,
+                pc.thetadot1,
+            ) {
+                fixed_point = Some(xc);
+                slope = Some((lp - lm) / (xp - xm));
+            }
+            break;
+        }
+    }
+    Ok(LambdaMap {
+        points: pts,
+        fixed_point,
+        slope,
+        stable: slope.map(|s| s.abs() < 1.0),
+        domain,
+        initial_domain,
+        errors: [errors.0, errors.1],
+    })
+}
+
+/// The full return map's linearisation at its fixed point.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ReturnMap {
+    /// The fixed pre-impact state `[δ̇1, δ̇2, ψ̇, δ1, δ2, ψ]`.
+    pub fixed_point: [f64; 6],
+    /// Newton iterations used.
+    pub iterations: usize,
+    /// `|R(x*) - x*|` at the end.
+    pub residual: f64,
+    /// Eigenvalues of the Jacobian `dR/dz` in the section's coordinates.
+    pub eigenvalues: Vec<Complex>,
+    /// Largest eigenvalue modulus.
+    pub spectral_radius: f64,
+    /// Dimension of the section coordinates (5 for the robot's state on the impact surface,
+    /// plus 6 estimation-error directions with an observer).
+    pub dimension: usize,
+    /// Finite-difference step used, and the spectral radius obtained with steps 10 times
+    /// larger and smaller (a step study).
+    pub step_study: Vec<[f64; 2]>,
+}
+
+/// A complex number for JSON.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Complex {
+    /// Real part.
+    pub re: f64,
+    /// Imaginary part.
+    pub im: f64,
+}
+
+/// Section coordinates of a pre-impact state on the impact surface: `[δ̇1, δ̇2, ψ̇, δ1, ψ]`
+/// (`δ2 = δ2f + ψ_d - ψ` on the surface).
+fn to_section(x: &[f64; 6]) -> SVector<f64, 5> {
+    SVector::from_column_slice(&[x[0], x[1], x[2], x[3], x[5]])
+}
+
+fn from_section(gait: &Gait, z: &[f64]) -> [f64; 6] {
+    [
+        z[0],
+        z[1],
+        z[2],
+        z[3],
+        gait.delta2f + gait.psi_d - z[4],
+        z[4],
+    ]
+}
+
+/// One step of the loop from the pre-impact true state `x` and estimate `x + err`; returns the
+/// next pre-impact true state and estimation error.
+fn one_step(
+    sc: &Scenario,
+    kind: FeedbackKind,
+    x: [f64; 6],
+    err: [f64; 6],
+) -> Option<([f64; 6], [f64; 6])> {
+    let mut s = sc.clone();
+    s.initial.true_state = x;
+    let mut est = x;
+    for i in 0..6 {
+        est[i] += err[i];
+    }
+    s.initial.estimate = est;
+    let mut lp = s.closed_loop(kind).ok()?;
+    let mut rec = Recorder::new(0);
+    lp.run(&State::from_paper(x), 1, &mut rec);
+    let r = rec.steps.first()?;
+    let mut e = [0.0; 6];
+    for i in 0..6 {
+        e[i] = r.x_hat_minus[i] - r.x_minus[i];
+    }
+    Some((r.x_minus, e))
+}
+
+/// The full return map: fixed point by Newton iteration from the end of a long true-state walk,
+/// Jacobian by central differences (with a step study), eigenvalues.
+pub fn return_map(sc: &Scenario, kind: FeedbackKind) -> Result<ReturnMap, ScenarioError> {
+    sc.validate()?;
+    // Start from the cycle the true-state loop settles on.
+    let mut lp = sc.closed_loop(FeedbackKind::TrueState)?;
+    let mut rec = Recorder::new(0);
+    lp.run(&sc.initial_true(), 40, &mut rec);
+    let Some(last) = rec.steps.last() else {
+        return Ok(ReturnMap {
+            fixed_point: [f64::NAN; 6],
+            iterations: 0,
+            residual: f64::INFINITY,
+            eigenvalues: vec![],
+            spectral_radius: f64::NAN,
+            dimension: 0,
+            step_study: vec![],
+        });
+    };
+    let gait = sc.gait;
+    let with_obs = kind != FeedbackKind::TrueState;
+    let n = if with_obs { 11 } else { 5 };
+    let map = |z: &[f64]| -> Option<Vec<f64>> {
+        let x = from_section(&gait, &z[..5]);
+        let mut err = [0.0; 6];
+        if with_obs {
+            err.copy_from_slice(&z[5..11]);
+        }
+        let (x1, e1) = one_step(sc, kind, x, err)?;
+        let mut out: Vec<f64> = to_section(&x1).iter().cloned().collect();
+        if with_obs {
+            out.extend_from_slice(&e1);
+        }
+        Some(out)
+    };
+    let jacobian = |z: &[f64], h: f64| -> Option<DMatrix<f64>> {
+        let cols: Vec<Option<Vec<f64>>> = (0..n)
+            .into_par_iter()
+            .map(|j| {
+                let mut zp = z.to_vec();
+                let mut zm = z.to_vec();
+                zp[j] += h;
+                zm[j] -= h;
+                let (fp, fm) = (map(&zp)?, map(&zm)?);
+                Some(
+                    fp.iter()
+                        .zip(&fm)
+                        .map(|(a, b)| (a - b) / (2.0 * h))
+                        .collect(),
+                )
+            })
+            .collect();
+        let mut jm = DMatrix::zeros(n, n);
+        for (j, c) in cols.into_iter().enumerate() {
+            let c = c?;
+            for i in 0..n {
+                jm[(i, j)] = c[i];
+            }
+        }
+        Some(jm)
+    };
+    let mut z: Vec<f64> = to_section(&last.x_minus).iter().cloned().collect();
+    if with_obs {
+        z.extend_from_slice(&[0.0; 6]);
+    }
+    let h = 1e-6;
+    let mut iterations = 0;
+    let mut residual = f64::INFINITY;
+    // Newton on the robot's coordinates only (the error directions are contracted to zero in
+    // finite time, so their fixed point is zero).
+    for it in 0..8 {
+        let Some(fz) = map(&z) else { break };
+        let r: Vec<f64> = fz.iter().zip(&z).map(|(a, b)| a - b).collect();
+        residual = r[..5].iter().map(|v| v * v).sum::<f64>().sqrt();
+        iterations = it;
+        if residual < 1e-11 {
+            break;
+        }
+        let Some(j) = jacobian(&z, h) else { break };
+        let a = j.view((0, 0), (5, 5)).into_owned() - DMatrix::identity(5, 5);
+        let rhs = DMatrix::from_column_slice(5, 1, &r[..5]);
+        let Some(dz) = a.lu().solve(&rhs) else { break };
+        for i in 0..5 {
+            z[i] -= dz[i];
+        }
+    }
+    let spectrum = |h: f64| -> Option<(Vec<Complex>, f64)> {
+        let j = jacobian(&z, h)?;
+        let ev = j.complex_eigenvalues();
+        let mut v: Vec<Complex> = ev.iter().map(|c| Complex { re: c.re, im: c.im }).collect();
+        v.sort_by(|a, b| {
+            (b.re.hypot(b.im))
+                .partial_cmp(&a.re.hypot(a.im))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        });
+        let r = v.iter().map(|c| c.re.hypot(c.im)).fold(0.0, f64::max);
+        Some((v, r))
+    };
+    let hs = [1e-7, 1e-6, 1e-5];
+    let study: Vec<[f64; 2]> = hs
+        .iter()
+        .filter_map(|&hh| spectrum(hh).map(|(_, r)| [hh, r]))
+        .collect();
+    let (eigenvalues, spectral_radius) = spectrum(h).unwrap_or((vec![], f64::NAN));
+    Ok(ReturnMap {
+        fixed_point: from_section(&gait, &z[..5]),
+        iterations,
+        residual,
+        eigenvalues,
+        spectral_radius,
+        dimension: n,
+        step_study: study,
+    })
+}

@@ -140,6 +140,8 @@ pub struct DecouplingController {
     pub gait: Gait,
     /// Torque bound `U` (N·m).
     pub torque_limit: f64,
+    /// `H0 = ∂h/∂q`, constant because the outputs are affine in `q`.
+    h0: nalgebra::Matrix2x3<f64>,
 }
 
 impl DecouplingController {
@@ -151,12 +153,31 @@ impl DecouplingController {
     ) -> Result<Self, ControlError> {
         params.validate()?;
         let torque_limit = model.params.torque_limit;
-        Ok(Self {
+        let mut ctl = Self {
             model,
             params,
             gait,
             torque_limit,
-        })
+            h0: nalgebra::Matrix2x3::zeros(),
+        };
+        // ∂h/∂q by automatic differentiation (h does not depend on q̇).
+        type D3 = DualSVec64<3>;
+        let x: SVector<D3, 6> = SVector::from_fn(|i, _| {
+            if i < 3 {
+                D3::from_re(0.0)
+            } else {
+                D3::from_re(0.0).derivative(i - 3)
+            }
+        });
+        let hv = ctl.output(&x);
+        for k in 0..2 {
+            if let Derivative(Some(m)) = &hv[k].eps {
+                for j in 0..3 {
+                    ctl.h0[(k, j)] = m[j];
+                }
+            }
+        }
+        Ok(ctl)
     }
 
     /// The controlled outputs `h(x) = [ψ - ψ_d, θ1 + θ2]` with `θi = δi + ψ + π` the legs'
@@ -166,8 +187,38 @@ impl DecouplingController {
         Vector2::new(x[5] - self.gait.psi_d, x[3] + x[4] + x[5] * 2.0 + 2.0 * pi)
     }
 
-    /// `(h, L_f h, L_f² h, L_g L_f h)` at `x`, exactly, by nested dual numbers.
+    /// `(h, L_f h, L_f² h, L_g L_f h)` at `x`, exactly, using the structure of the outputs:
+    /// `h` is affine in `q` with the constant Jacobian `H0 = ∂h/∂q` (taken once by automatic
+    /// differentiation), so `L_f h = H0 q̇`, `L_f² h = H0 q̈(x, Γ = 0)` and
+    /// `L_g L_f h = H0 D⁻¹ B`: one evaluation of the dynamics, no dual numbers in the loop.
+    /// [`Self::lie_derivatives_ad`] computes the same from nested dual numbers for any output;
+    /// a test checks that the two agree.
     pub fn lie_derivatives(
+        &self,
+        x: &StateVector,
+    ) -> (Vector2<f64>, Vector2<f64>, Vector2<f64>, Matrix2<f64>) {
+        let qd = Vector3::new(x[0], x[1], x[2]);
+        let q = Vector3::new(x[3], x[4], x[5]);
+        let h0 = &self.h0;
+        let d = self.model.mass_matrix(&q);
+        let rhs = -self.model.coriolis_vector(&q, &qd) - self.model.gravity(&q);
+        let b = BipedModel::input_matrix();
+        let mut rhs4 = nalgebra::Matrix3::zeros();
+        for i in 0..3 {
+            rhs4[(i, 0)] = rhs[i];
+            rhs4[(i, 1)] = b[(i, 0)];
+            rhs4[(i, 2)] = b[(i, 1)];
+        }
+        let sol = crate::ad::solve::<f64, 3, 3>(&d, &rhs4)
+            .unwrap_or_else(|| nalgebra::Matrix3::repeat(f64::NAN));
+        let qdd = sol.column(0);
+        let dinv_b = sol.fixed_view::<3, 2>(0, 1);
+        (self.output(x), h0 * qd, h0 * qdd, h0 * dinv_b)
+    }
+
+    /// `(h, L_f h, L_f² h, L_g L_f h)` at `x`, exactly, by nested dual numbers (valid for any
+    /// output function; the reference for [`Self::lie_derivatives`]).
+    pub fn lie_derivatives_ad(
         &self,
         x: &StateVector,
     ) -> (Vector2<f64>, Vector2<f64>, Vector2<f64>, Matrix2<f64>) {
@@ -265,6 +316,25 @@ mod tests {
         let num = (vdot(&(x + fx * hstep)) - vdot(&(x - fx * hstep))) / (2.0 * hstep);
         let exact = lf2h + a * gamma;
         assert!((num - exact).norm() < 1e-6, "{num} vs {exact}");
+    }
+
+    #[test]
+    fn structured_lie_derivatives_match_nested_dual_numbers() {
+        let model = BipedModel::paper();
+        let ctl =
+            DecouplingController::new(model, ControllerParams::default(), Gait::default()).unwrap();
+        for x in [
+            [-1.4, 1.3, 0.1, -2.7, -2.4, -0.45],
+            [-0.5, -0.6, -0.8, -2.35, -2.88, -0.52],
+        ] {
+            let x = StateVector::from_column_slice(&x);
+            let a = ctl.lie_derivatives(&x);
+            let b = ctl.lie_derivatives_ad(&x);
+            assert!((a.0 - b.0).norm() < 1e-14);
+            assert!((a.1 - b.1).norm() < 1e-12);
+            assert!((a.2 - b.2).norm() < 1e-10, "{} vs {}", a.2, b.2);
+            assert!((a.3 - b.3).norm() < 1e-12);
+        }
     }
 
     #[test]

@@ -225,6 +225,7 @@ impl Chain {
     }
 
     /// Gains `(λm, λM, [λ2, λ3, λ4])` for this chain.
+    #[allow(clippy::too_many_arguments)]
     fn step(
         &mut self,
         z: &SVector<f64, 6>,

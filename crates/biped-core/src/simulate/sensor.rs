@@ -92,7 +92,7 @@ impl Sensor {
             resolution: cfg
                 .encoder_counts
                 .map(|c| std::f64::consts::TAU / (c as f64 * gear_ratio)),
-            rng: SplitMix64(cfg.seed ^ 0x5EED_0F_B1BED),
+            rng: SplitMix64(cfg.seed ^ 0x05EE_D0FB_1BED),
         }
     }
 

@@ -1,0 +1,165 @@
+//! The basin of attraction over initial estimation errors (Fig. 8): a grid over the real `ψ`,
+//! `ψ̇` and the estimated `θ̂̇1(T_I⁰)` just before an initial impact, the estimate on `Ŝ ∩ Ẑ`;
+//! each point is marked by whether the closed loop reaches the stable cycle, and in how many
+//! steps. Points are independent and run in parallel; a grid can be split into shards.
+
+use super::poincare::run_from_manifold;
+use crate::scenario::{FeedbackKind, Scenario, ScenarioError};
+use crate::simulate::{LimitCycle, Outcome, Recorder};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// The grid (paper: `ψ ∈ [0.8, 1.2] ψ_d`, `ψ̇ ∈ [-0.1, 0.1]`, `θ̂̇1 ∈ [-3, -0.5]`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BasinGrid {
+    /// Number of values of the real `ψ`.
+    pub n_psi: usize,
+    /// Number of values of the real `ψ̇`.
+    pub n_dpsi: usize,
+    /// Number of values of `θ̂̇1(T_I⁰)`.
+    pub n_theta: usize,
+    /// Range of the real `ψ` as multiples of `ψ_d`.
+    pub psi_ratio: [f64; 2],
+    /// Range of the real `ψ̇` (rad/s).
+    pub dpsi: [f64; 2],
+    /// Range of `θ̂̇1(T_I⁰)` (rad/s).
+    pub theta: [f64; 2],
+    /// Steps walked from each point.
+    pub max_steps: usize,
+    /// A point has converged once `|θ̇1⁻ - θ̇1*|` stays below this (rad/s).
+    pub tolerance: f64,
+}
+
+impl BasinGrid {
+    /// The paper's ranges with `n` values on each axis.
+    pub fn paper(n_psi: usize, n_dpsi: usize, n_theta: usize) -> Self {
+        Self {
+            n_psi,
+            n_dpsi,
+            n_theta,
+            psi_ratio: [0.8, 1.2],
+            dpsi: [-0.1, 0.1],
+            theta: [-3.0, -0.5],
+            max_steps: 25,
+            tolerance: 1e-3,
+        }
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.n_psi * self.n_dpsi * self.n_theta
+    }
+
+    /// Whether the grid is empty.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    fn axis(n: usize, r: [f64; 2], i: usize) -> f64 {
+        if n <= 1 {
+            0.5 * (r[0] + r[1])
+        } else {
+            r[0] + (r[1] - r[0]) * i as f64 / (n - 1) as f64
+        }
+    }
+
+    /// `(ψ, ψ̇, θ̂̇1)` of point `index` (row-major: ψ slowest, θ̂̇1 fastest).
+    pub fn point(&self, psi_d: f64, index: usize) -> (f64, f64, f64) {
+        let it = index % self.n_theta;
+        let id = (index / self.n_theta) % self.n_dpsi;
+        let ip = index / (self.n_theta * self.n_dpsi);
+        (
+            Self::axis(self.n_psi, self.psi_ratio, ip) * psi_d,
+            Self::axis(self.n_dpsi, self.dpsi, id),
+            Self::axis(self.n_theta, self.theta, it),
+        )
+    }
+
+    /// Indices of shard `k` of `n` (1-based `k`): contiguous blocks, so shards of a job
+    /// array cover the grid once.
+    pub fn shard(&self, k: usize, n: usize) -> std::ops::Range<usize> {
+        let len = self.len();
+        let start = len * (k - 1) / n;
+        let end = len * k / n;
+        start..end
+    }
+}
+
+/// The result at one grid point.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BasinPoint {
+    /// Index in the grid.
+    pub index: usize,
+    /// Real `ψ(T_I⁰)` (rad).
+    pub psi: f64,
+    /// Real `ψ̇(T_I⁰)` (rad/s).
+    pub dpsi: f64,
+    /// `θ̂̇1(T_I⁰)` (rad/s).
+    pub thetadot1: f64,
+    /// Whether the loop reached the cycle.
+    pub converged: bool,
+    /// Step from which `θ̇1⁻` stayed within the tolerance of the cycle.
+    pub steps: Option<usize>,
+    /// The run's outcome (`walking`, `fell`, ...).
+    pub outcome: String,
+}
+
+/// `θ̇1*` of the stable cycle: the true-state loop walked from the scenario's initial state.
+pub fn cycle_thetadot1(sc: &Scenario) -> Result<Option<f64>, ScenarioError> {
+    let mut lp = sc.closed_loop(FeedbackKind::TrueState)?;
+    let mut rec = Recorder::new(0);
+    lp.run(&sc.initial_true(), 80, &mut rec);
+    Ok(LimitCycle::detect(&rec.steps, 1e-8).map(|c| c.thetadot1_minus))
+}
+
+/// Evaluates one grid point.
+pub fn basin_point(
+    sc: &Scenario,
+    kind: FeedbackKind,
+    grid: &BasinGrid,
+    cycle: f64,
+    index: usize,
+) -> Result<BasinPoint, ScenarioError> {
+    let (psi, dpsi, theta) = grid.point(sc.gait.psi_d, index);
+    let errors = (psi - sc.gait.psi_d, dpsi);
+    let (outcome, steps) = run_from_manifold(sc, kind, theta, errors, grid.max_steps)?;
+    let mut since = None;
+    for r in &steps {
+        if (r.thetadot1_minus - cycle).abs() < grid.tolerance {
+            since.get_or_insert(r.index);
+        } else {
+            since = None;
+        }
+    }
+    let converged = outcome == Outcome::Walking && since.is_some();
+    Ok(BasinPoint {
+        index,
+        psi,
+        dpsi,
+        thetadot1: theta,
+        converged,
+        steps: if converged { since } else { None },
+        outcome: outcome.name().to_string(),
+    })
+}
+
+/// Evaluates the indices `range` of the grid in parallel, calling `progress` after each point.
+pub fn basin(
+    sc: &Scenario,
+    kind: FeedbackKind,
+    grid: &BasinGrid,
+    range: std::ops::Range<usize>,
+    progress: &(dyn Fn() + Sync),
+) -> Result<(f64, Vec<BasinPoint>), ScenarioError> {
+    sc.validate()?;
+    let cycle = cycle_thetadot1(sc)?.unwrap_or(f64::NAN);
+    let pts = range
+        .into_par_iter()
+        .map(|i| {
+            let p = basin_point(sc, kind, grid, cycle, i);
+            progress();
+            p
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok((cycle, pts))
+}
