@@ -6,19 +6,57 @@ use crate::cli::{
     DiscretizationArg, FeedbackArg, LoopArgs, ObserverArg, ScenarioArgs, SingularityArg,
 };
 use anyhow::Result;
+use biped_core::model::State;
 use biped_core::observer::{Discretization, Singularity};
 use biped_core::scenario::{FeedbackKind, Scenario};
 use std::path::Path;
 
 /// Parses a scenario file; unknown keys and wrong types are refused with their name.
+///
+/// The message is one line, `ORIGIN:LINE:COLUMN: in `KEY.PATH`: WHAT`, e.g.
+/// ``s.toml:6:1: in `model`: unknown field `mass1`, expected one of `m1`, ...``.
 pub fn parse_scenario_toml(text: &str, origin: &str) -> Result<Scenario> {
-    let sc: Scenario = toml::from_str(text).map_err(|e| {
-        bad_input(format!(
-            "{origin}: {}",
-            e.to_string().trim_end().replace('\n', " ")
-        ))
-    })?;
-    Ok(sc)
+    toml::from_str(text).map_err(|e| bad_input(toml_error_line(&e, text, origin)))
+}
+
+/// One line for a TOML error: where (line, column, key path) and what.
+fn toml_error_line(e: &toml::de::Error, text: &str, origin: &str) -> String {
+    let mut out = origin.to_string();
+    if let Some(span) = e.span() {
+        let (line, col) = line_column(text, span.start);
+        out.push_str(&format!(":{line}:{col}"));
+    }
+    // Without the input, the error's display is its message followed by `in `a.b`` when it
+    // knows the key path (the message alone never names the table of an unknown key).
+    let mut bare = e.clone();
+    bare.set_input(None);
+    let shown = bare.to_string();
+    let keys = shown
+        .lines()
+        .last()
+        .and_then(|l| l.strip_prefix("in `"))
+        .and_then(|l| l.strip_suffix('`'))
+        .filter(|k| !k.is_empty());
+    if let Some(k) = keys {
+        out.push_str(&format!(": in `{k}`"));
+    }
+    let msg = e.message().trim().replace('\n', " ");
+    out.push_str(": ");
+    out.push_str(&msg);
+    out
+}
+
+/// 1-based line and column (in characters) of a byte offset.
+fn line_column(text: &str, offset: usize) -> (usize, usize) {
+    let mut offset = offset.min(text.len());
+    while !text.is_char_boundary(offset) {
+        offset -= 1;
+    }
+    let before = &text[..offset];
+    let line = before.matches('\n').count() + 1;
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    let col = text[line_start..offset].chars().count() + 1;
+    (line, col)
 }
 
 fn load_file(path: &Path) -> Result<Scenario> {
@@ -29,25 +67,65 @@ fn load_file(path: &Path) -> Result<Scenario> {
 
 /// The scenario named by `--scenario` or `--config` (default: paper-smo), validated.
 pub fn load(args: &ScenarioArgs) -> Result<Scenario> {
-    let sc = match (&args.scenario, &args.config) {
-        (Some(name), None) => Scenario::builtin(name).ok_or_else(|| {
-            bad_input(format!(
-                "unknown scenario `{name}` (built-in: {}; or give --config FILE.toml)",
-                Scenario::BUILTIN.join(", ")
-            ))
-        })?,
-        (None, Some(path)) => load_file(path)?,
-        (None, None) => Scenario::paper_smo(),
+    let (sc, origin) = match (&args.scenario, &args.config) {
+        (Some(name), None) => {
+            let sc = Scenario::builtin(name).ok_or_else(|| {
+                bad_input(format!(
+                    "unknown scenario `{name}` (built-in: {}; or give --config FILE.toml)",
+                    Scenario::BUILTIN.join(", ")
+                ))
+            })?;
+            (sc, format!("scenario `{name}`"))
+        }
+        (None, Some(path)) => (load_file(path)?, path.display().to_string()),
+        (None, None) => (Scenario::paper_smo(), "scenario `paper-smo`".to_string()),
         (Some(_), Some(_)) => return Err(bad_input("give --scenario or --config, not both")),
     };
-    validate(&sc)?;
+    validate_from(&sc, &origin)?;
     Ok(sc)
 }
 
-/// Validates a scenario, as a bad-input error.
+/// Validates a scenario, as a bad-input error that names the scenario, the table, the field,
+/// the value and the reason, e.g. ``scenario `x`: [model] invalid parameter `m1` = -1: must be
+/// > 0``.
 pub fn validate(sc: &Scenario) -> Result<()> {
+    validate_from(sc, &format!("scenario `{}`", sc.name))
+}
+
+/// Like [`validate`], with the message starting with `origin` (a file name or a scenario).
+pub fn validate_from(sc: &Scenario, origin: &str) -> Result<()> {
+    let err =
+        |table: &str, e: &dyn std::fmt::Display| bad_input(format!("{origin}: [{table}] {e}"));
+    // The parts in the order of `Scenario::validate`, each with the table it is written in.
+    sc.model.validate().map_err(|e| err("model", &e))?;
+    sc.gait.validate().map_err(|e| err("gait", &e))?;
+    sc.controller
+        .validate()
+        .map_err(|e| err("controller", &e))?;
+    sc.simulation
+        .sensor
+        .validate()
+        .map_err(|e| err("simulation.sensor", &e))?;
+    sc.simulation
+        .validate()
+        .map_err(|e| err("simulation", &e))?;
+    State::from_paper(sc.initial.true_state)
+        .validate("initial true")
+        .map_err(|e| err("initial", &e))?;
+    State::from_paper(sc.initial.estimate)
+        .validate("initial estimated")
+        .map_err(|e| err("initial", &e))?;
+    sc.observer
+        .smo
+        .validate()
+        .map_err(|e| err("observer.smo", &e))?;
+    sc.observer
+        .step_by_step
+        .validate()
+        .map_err(|e| err("observer.step_by_step", &e))?;
+    // Whatever `Scenario::validate` checks beyond the parts above.
     sc.validate()
-        .map_err(|e| bad_input(format!("scenario `{}`: {e}", sc.name)))
+        .map_err(|e| bad_input(format!("{origin}: {e}")))
 }
 
 fn finite_nonneg(name: &str, v: f64) -> Result<f64> {

@@ -89,8 +89,11 @@ impl BipedModel {
 
     /// Inertia matrix `D(δ1, δ2)` (3×3, symmetric positive definite, independent of `ψ`).
     pub fn mass_matrix<T: Scalar>(&self, q: &Vector3<T>) -> Matrix3<T> {
-        let c12 = (q[0] - q[1]).cos();
-        let c1 = q[0].cos();
+        self.mass_matrix_trig((q[0] - q[1]).cos(), q[0].cos())
+    }
+
+    /// `D` from `cos(δ1 - δ2)` and `cos δ1`.
+    fn mass_matrix_trig<T: Scalar>(&self, c12: T, c1: T) -> Matrix3<T> {
         let a = T::c(self.a);
         let b = T::c(self.b);
         let (m11, m22, m33) = (T::c(self.m11), T::c(self.m22), T::c(self.m33));
@@ -104,8 +107,11 @@ impl BipedModel {
 
     /// Partial derivatives `∂D/∂δ1` and `∂D/∂δ2` (`∂D/∂ψ = 0`).
     pub fn mass_matrix_partials<T: Scalar>(&self, q: &Vector3<T>) -> [Matrix3<T>; 2] {
-        let s12 = (q[0] - q[1]).sin();
-        let s1 = q[0].sin();
+        self.mass_matrix_partials_trig((q[0] - q[1]).sin(), q[0].sin())
+    }
+
+    /// `∂D/∂δ1`, `∂D/∂δ2` from `sin(δ1 - δ2)` and `sin δ1`.
+    fn mass_matrix_partials_trig<T: Scalar>(&self, s12: T, s1: T) -> [Matrix3<T>; 2] {
         let a = T::c(self.a);
         let b = T::c(self.b);
         let z = T::zero();
@@ -138,13 +144,32 @@ impl BipedModel {
     }
 
     /// The Coriolis vector `C(q, q̇) q̇ = Ḋ q̇ - ½ ∂(q̇ᵀ D q̇)/∂q`.
+    ///
+    /// With `σ = m2 l1 s2 sin(δ1 - δ2)` and `β = m3 l1 s3 sin δ1`, `∂D/∂δ1 = σ M + β N` and
+    /// `∂D/∂δ2 = -σ M` for the constant matrices `M = [[0,1,1],[1,0,1],[1,1,2]]`,
+    /// `N = [[0,0,1],[0,0,0],[1,0,2]]`, so
+    /// `C q̇ = σ (δ̇1 - δ̇2) M q̇ + β δ̇1 N q̇ - [σ μ + β ν, -σ μ, 0]` with
+    /// `μ = ½ q̇ᵀ M q̇`, `ν = ½ q̇ᵀ N q̇`: a few scalar products (the matrix form is
+    /// [`Self::coriolis_matrix`], and a test checks `C(q, q̇) q̇` against it).
     pub fn coriolis_vector<T: Scalar>(&self, q: &Vector3<T>, qd: &Vector3<T>) -> Vector3<T> {
-        let [d1, d2] = self.mass_matrix_partials(q);
-        let ddot = d1 * qd[0] + d2 * qd[1];
-        let mut v = ddot * qd;
-        v[0] -= qd.dot(&(d1 * qd)) * 0.5;
-        v[1] -= qd.dot(&(d2 * qd)) * 0.5;
-        v
+        self.coriolis_vector_trig((q[0] - q[1]).sin(), q[0].sin(), qd)
+    }
+
+    fn coriolis_vector_trig<T: Scalar>(&self, s12: T, s1: T, qd: &Vector3<T>) -> Vector3<T> {
+        let sigma = s12 * self.a;
+        let beta = s1 * self.b;
+        let (d1, d2, p) = (qd[0], qd[1], qd[2]);
+        let mq = [d2 + p, d1 + p, d1 + d2 + p * 2.0];
+        let nq = [p, T::zero(), d1 + p * 2.0];
+        let mu = d1 * d2 + d1 * p + d2 * p + p * p;
+        let nu = d1 * p + p * p;
+        let k1 = sigma * (d1 - d2);
+        let k2 = beta * d1;
+        Vector3::new(
+            k1 * mq[0] + k2 * nq[0] - sigma * mu - beta * nu,
+            k1 * mq[1] + sigma * mu,
+            k1 * mq[2] + k2 * nq[2],
+        )
     }
 
     /// Gravity vector `G(q) = ∂V/∂q`.
@@ -155,6 +180,26 @@ impl BipedModel {
         let g1 = s1 * self.ga;
         let g2 = -s2 * self.gb;
         Vector3::new(g1, g2, g1 + g2 - s3 * self.gc)
+    }
+
+    /// `D`, `C q̇` and `G` together, each trigonometric function evaluated once (the hot path of
+    /// the simulator and the observers).
+    pub fn terms<T: Scalar>(
+        &self,
+        q: &Vector3<T>,
+        qd: &Vector3<T>,
+    ) -> (Matrix3<T>, Vector3<T>, Vector3<T>) {
+        // Three sincos calls give every angle the model needs, by the addition formulas.
+        let (s1, c1) = q[0].sin_cos();
+        let (s2, c2) = q[1].sin_cos();
+        let (sp, cp) = q[2].sin_cos();
+        let s12 = s1 * c2 - c1 * s2;
+        let c12 = c1 * c2 + s1 * s2;
+        let d = self.mass_matrix_trig(c12, c1);
+        let cq = self.coriolis_vector_trig(s12, s1, qd);
+        let g1 = (sp * c1 + cp * s1) * self.ga;
+        let g2 = -(sp * c2 + cp * s2) * self.gb;
+        (d, cq, Vector3::new(g1, g2, g1 + g2 - sp * self.gc))
     }
 
     /// Input matrix `B` (3×2): the hip torques act on the relative angles `δ1`, `δ2`.
@@ -171,9 +216,8 @@ impl BipedModel {
         qd: &Vector3<T>,
         tau: &Vector3<T>,
     ) -> Option<Vector3<T>> {
-        let d = self.mass_matrix(q);
-        let rhs = tau - self.coriolis_vector(q, qd) - self.gravity(q);
-        solve_vec(&d, &rhs)
+        let (d, cq, g) = self.terms(q, qd);
+        solve_vec(&d, &(tau - cq - g))
     }
 
     /// The drift `f(x)` of eq. (3): `[D⁻¹(-C q̇ - G); q̇]`.
@@ -190,6 +234,57 @@ impl BipedModel {
             .acceleration(&q, &qd, tau)
             .unwrap_or_else(|| Vector3::repeat(T::c(f64::NAN)));
         StateVector::from_column_slice(&[qdd[0], qdd[1], qdd[2], qd[0], qd[1], qd[2]])
+    }
+
+    /// The drift `f(x)` and its exact Jacobian `∂f/∂x` (6×6). Only the right-hand side
+    /// `r = -C q̇ - G` goes through dual numbers; then `∂q̈/∂x_j = D⁻¹ (∂r/∂x_j - ∂D/∂x_j q̈)`
+    /// with the closed-form `∂D/∂δi` (checked against automatic differentiation in the tests).
+    /// About four times cheaper than pushing `DualSVec64<6>` through the whole solve.
+    pub fn drift_jacobian(&self, x: &StateVector) -> Option<(StateVector, SMatrix<f64, 6, 6>)> {
+        use num_dual::{Derivative, DualSVec64};
+        type D6 = DualSVec64<6>;
+        let qd = Vector3::new(
+            D6::from_re(x[0]).derivative(0),
+            D6::from_re(x[1]).derivative(1),
+            D6::from_re(x[2]).derivative(2),
+        );
+        let q = Vector3::new(
+            D6::from_re(x[3]).derivative(3),
+            D6::from_re(x[4]).derivative(4),
+            D6::from_re(x[5]).derivative(5),
+        );
+        let r = -self.coriolis_vector(&q, &qd) - self.gravity(&q);
+        let qf = Vector3::new(x[3], x[4], x[5]);
+        let d = self.mass_matrix(&qf);
+        let r0 = r.map(|v| v.re);
+        let qdd = solve_vec(&d, &r0)?;
+        let [d1, d2] = self.mass_matrix_partials(&qf);
+        let mut rhs = SMatrix::<f64, 3, 6>::zeros();
+        for i in 0..3 {
+            if let Derivative(Some(g)) = &r[i].eps {
+                for j in 0..6 {
+                    rhs[(i, j)] = g[j];
+                }
+            }
+        }
+        let c3 = d1 * qdd;
+        let c4 = d2 * qdd;
+        for i in 0..3 {
+            rhs[(i, 3)] -= c3[i];
+            rhs[(i, 4)] -= c4[i];
+        }
+        let dq = crate::ad::solve::<f64, 3, 6>(&d, &rhs)?;
+        let mut f = StateVector::zeros();
+        let mut jac = SMatrix::<f64, 6, 6>::zeros();
+        for i in 0..3 {
+            f[i] = qdd[i];
+            f[3 + i] = x[i];
+            jac[(3 + i, i)] = 1.0;
+            for j in 0..6 {
+                jac[(i, j)] = dq[(i, j)];
+            }
+        }
+        Some((f, jac))
     }
 
     /// The input vector fields `g(x)` (6×2): `[D⁻¹ B; 0]`.
@@ -299,6 +394,16 @@ mod tests {
         for idx in 0..9 {
             assert!(jac[(idx, 2)].abs() < 1e-14, "D must not depend on psi");
         }
+    }
+
+    #[test]
+    fn drift_jacobian_matches_full_automatic_differentiation() {
+        let m = BipedModel::paper();
+        let x = StateVector::from_column_slice(&[-1.4, 1.3, 0.1, -2.7, -2.4, -0.45]);
+        let (f, j) = m.drift_jacobian(&x).unwrap();
+        let (f2, j2) = jacobian(|x: nalgebra::SVector<DualSVec64<6>, 6>| m.drift(&x), &x);
+        assert!((f - f2).norm() < 1e-12);
+        assert!((j - j2).norm() < 1e-10, "{}", (j - j2).norm());
     }
 
     #[test]

@@ -41,19 +41,34 @@ impl ObservabilityMap {
     }
 }
 
-/// A map's value and Jacobian at a state.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// A map's value and Jacobian at a state, with the Jacobian's LU factorisation (computed once:
+/// the observers need both its determinant and a solve).
+#[derive(Clone, Debug)]
 pub struct MapEval {
     /// `z = Φ(x)`.
     pub z: SVector<f64, 6>,
     /// `dΦ/dx`.
     pub jacobian: SMatrix<f64, 6, 6>,
+    lu: nalgebra::LU<f64, nalgebra::U6, nalgebra::U6>,
 }
 
 impl MapEval {
+    fn new(z: SVector<f64, 6>, jacobian: SMatrix<f64, 6, 6>) -> Self {
+        Self {
+            z,
+            jacobian,
+            lu: jacobian.lu(),
+        }
+    }
+
     /// `det dΦ/dx`.
     pub fn det(&self) -> f64 {
-        self.jacobian.determinant()
+        self.lu.determinant()
+    }
+
+    /// `[dΦ/dx]⁻¹ dz`, `None` if the Jacobian is singular.
+    pub fn solve(&self, dz: &SVector<f64, 6>) -> Option<SVector<f64, 6>> {
+        self.lu.solve(dz)
     }
 }
 
@@ -74,6 +89,41 @@ fn unit_row(i: usize) -> SVector<f64, 6> {
 
 /// Evaluates `map` and its exact Jacobian at `x`.
 pub fn evaluate(model: &BipedModel, map: ObservabilityMap, x: &StateVector) -> MapEval {
+    if map != ObservabilityMap::Phi42
+        && let Some((f, jf)) = model.drift_jacobian(x)
+    {
+        // Rows of Φ and Φ33 are state components or components of f: pick them.
+        let rows: [(bool, usize); 6] = match map {
+            ObservabilityMap::Phi2211 => [
+                (false, 0),
+                (true, 0),
+                (false, 1),
+                (true, 1),
+                (false, 3),
+                (false, 4),
+            ],
+            _ => [
+                (false, 3),
+                (false, 0),
+                (true, 0),
+                (false, 4),
+                (false, 1),
+                (true, 1),
+            ],
+        };
+        let mut z = SVector::zeros();
+        let mut jacobian = SMatrix::<f64, 6, 6>::zeros();
+        for (r, &(from_f, i)) in rows.iter().enumerate() {
+            if from_f {
+                z[r] = f[i];
+                jacobian.set_row(r, &jf.row(i));
+            } else {
+                z[r] = x[i];
+                jacobian[(r, i)] = 1.0;
+            }
+        }
+        return MapEval::new(z, jacobian);
+    }
     let xs: SVector<D6, 6> = SVector::from_fn(|i, _| D6::from_re(x[i]).derivative(i));
     let f = model.drift(&xs);
     // Rows as (value, gradient).
@@ -103,7 +153,7 @@ pub fn evaluate(model: &BipedModel, map: ObservabilityMap, x: &StateVector) -> M
         z[r] = *v;
         jacobian.set_row(r, &g.transpose());
     }
-    MapEval { z, jacobian }
+    MapEval::new(z, jacobian)
 }
 
 /// Only the value `Φ(x)` (no derivatives), for residual checks.

@@ -393,7 +393,7 @@ impl StepByStepObserver {
             indices: if self.switched { [4, 2] } else { [3, 3] },
             correction_scale: 1.0,
         };
-        let dx = ev.jacobian.lu().solve(&dz).ok_or_else(|| ObserverFault {
+        let dx = ev.solve(&dz).ok_or_else(|| ObserverFault {
             cause: format!(
                 "observability Jacobian of indices {:?} singular (det = {det:e})",
                 self.diag.indices

@@ -238,14 +238,14 @@ impl TwistingObserver {
     fn correct(
         &self,
         x: &StateVector,
-        jac: &nalgebra::SMatrix<f64, 6, 6>,
+        ev: &observability::MapEval,
         c: f64,
         dz: &SVector<f64, 6>,
     ) -> Result<StateVector, ObserverFault> {
         if c == 0.0 {
             return Ok(*x);
         }
-        let dx = jac.lu().solve(dz).ok_or_else(|| ObserverFault {
+        let dx = ev.solve(dz).ok_or_else(|| ObserverFault {
             cause: "observability Jacobian singular with a non-zero correction".into(),
         })?;
         Ok(x + dx * c)
@@ -304,7 +304,7 @@ impl StateObserver for TwistingObserver {
                     -p.lambda6 * e6.signum(),
                 ]);
                 let pred = predict(&self.model, &self.x_hat, torque, dt);
-                self.x_hat = self.correct(&pred, &ev.jacobian, c, &(chi * dt))?;
+                self.x_hat = self.correct(&pred, &ev, c, &(chi * dt))?;
                 self.prev_err = Vector2::new(e1, e3);
                 self.diag.det = det;
                 self.diag.correction_scale = c;
@@ -338,7 +338,7 @@ impl StateObserver for TwistingObserver {
                     -dt * p.lambda5 * s5,
                     -dt * p.lambda6 * s6,
                 ]);
-                self.x_hat = self.correct(&pred, &ev.jacobian, c, &dz)?;
+                self.x_hat = self.correct(&pred, &ev, c, &dz)?;
                 self.prev_err = Vector2::new(e1, e3);
                 self.diag.det = det;
                 self.diag.correction_scale = c;
