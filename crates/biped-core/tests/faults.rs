@@ -1,0 +1,66 @@
+//! Numerical faults and long runs: reported as outcomes, never a panic or a silent NaN.
+
+use biped_core::scenario::{FeedbackKind, Scenario};
+use biped_core::simulate::{Outcome, SimHooks, StepRecord};
+
+#[test]
+fn integrator_step_size_collapse_is_an_outcome() {
+    let mut sc = Scenario::paper_smo();
+    sc.simulation.tolerances.rtol = 1e-300;
+    sc.simulation.tolerances.atol = 1e-300;
+    sc.simulation.tolerances.h_min = 1e-9;
+    let mut lp = sc.closed_loop(FeedbackKind::TrueState).unwrap();
+    let s = lp.run(&sc.initial_true(), 2, &mut biped_core::simulate::NoHooks);
+    match s.outcome {
+        Outcome::IntegrationFailed { t, ref cause } => {
+            assert!(t.is_finite());
+            assert!(cause.contains("StepSizeCollapse"), "{cause}");
+        }
+        other => panic!("expected an integration failure, got {other:?}"),
+    }
+    assert!(s.final_state.iter().all(|v| v.is_finite()));
+}
+
+#[test]
+fn a_diverging_estimate_is_an_observer_fault_or_a_fall() {
+    let mut sc = Scenario::paper_step_by_step();
+    sc.initial.estimate[2] = 1e6; // absurd initial ψ̂̇
+    let mut lp = sc.closed_loop(FeedbackKind::StepByStep).unwrap();
+    let s = lp.run(&sc.initial_true(), 3, &mut biped_core::simulate::NoHooks);
+    assert_ne!(s.outcome, Outcome::Walking);
+    assert!(s.final_state.iter().all(|v| v.is_finite()), "{:?}", s);
+}
+
+struct Every {
+    at: [usize; 2],
+    values: Vec<f64>,
+    count: usize,
+}
+
+impl SimHooks for Every {
+    fn step(&mut self, r: &StepRecord) {
+        self.count += 1;
+        if self.at.contains(&r.index) {
+            self.values.push(r.thetadot1_minus);
+        }
+    }
+}
+
+#[test]
+fn a_thousand_steps_without_drift_of_the_cycle() {
+    // The paper's observer-based gait (observer 1, Prop. 3), keeping no trajectory: memory does
+    // not grow with the number of steps (the loop itself allocates nothing per sample, see
+    // tests/alloc.rs).
+    let sc = Scenario::paper_smo();
+    let mut lp = sc.closed_loop(FeedbackKind::Smo).unwrap();
+    let mut hooks = Every {
+        at: [100, 1000],
+        values: vec![],
+        count: 0,
+    };
+    let s = lp.run(&sc.initial_true(), 1000, &mut hooks);
+    assert_eq!(s.outcome, Outcome::Walking);
+    assert_eq!(hooks.count, 1000);
+    let (a, b) = (hooks.values[0], hooks.values[1]);
+    assert!((a - b).abs() < 1e-6, "step 100: {a}, step 1000: {b}");
+}
