@@ -124,6 +124,9 @@ pub struct StepByStepParams {
     pub filter_time_constant: f64,
     /// How long a stage must stay on its sliding set before the next stage switches on (s).
     pub dwell: f64,
+    /// With the implicit discretization, low-pass filter every equivalent injection (not only
+    /// the fourth stage's input): slower, but less sensitive to measurement noise.
+    pub filter_all_equivalents: bool,
 }
 
 impl Default for StepByStepParams {
@@ -135,6 +138,7 @@ impl Default for StepByStepParams {
             discretization: Discretization::default(),
             filter_time_constant: 2e-3,
             dwell: 2e-3,
+            filter_all_equivalents: false,
         }
     }
 }
@@ -261,7 +265,7 @@ impl Chain {
             // fourth stage (δ1⁽³⁾, {4,2} only): that multiplier is a third finite difference of
             // the measurement, and feeding it raw makes the discrete cascade unstable (errors
             // grow from 1e-9 to 1e-2 rad/s after the switch), so it is low-pass filtered too.
-            let eq_prev = if implicit && j < 3 {
+            let eq_prev = if implicit && j < 3 && !p.filter_all_equivalents {
                 prev_chi
             } else {
                 let a = (dt / p.filter_time_constant).min(1.0);

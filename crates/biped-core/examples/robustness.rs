@@ -1,0 +1,167 @@
+//! Robustness studies of the observer-based loop (the tables of `docs/results.md`):
+//! residual estimation error against the sample rate for both discretizations, measurement
+//! noise, encoder quantization, Coulomb friction.
+//!
+//! `cargo run --release -p biped-core --example robustness`
+use biped_core::observer::Discretization;
+use biped_core::scenario::{FeedbackKind, Scenario};
+use biped_core::simulate::{Sample, SimHooks, StepRecord};
+use rayon::prelude::*;
+
+#[derive(Default)]
+struct Residual {
+    from_step: usize,
+    psi: f64,
+    dpsi: f64,
+    steps: Vec<StepRecord>,
+}
+
+impl SimHooks for Residual {
+    fn sample(&mut self, s: &Sample) {
+        if s.step >= self.from_step {
+            self.psi = self.psi.max((s.x[5] - s.x_hat[5]).abs());
+            self.dpsi = self.dpsi.max((s.x[2] - s.x_hat[2]).abs());
+        }
+    }
+    fn step(&mut self, r: &StepRecord) {
+        self.steps.push(r.clone());
+    }
+}
+
+fn run(sc: &Scenario, kind: FeedbackKind, steps: usize, from: usize) -> (String, Residual) {
+    let mut lp = sc.closed_loop(kind).unwrap();
+    let mut h = Residual {
+        from_step: from,
+        ..Default::default()
+    };
+    let s = lp.run(&sc.initial_true(), steps, &mut h);
+    (s.outcome.name().to_string(), h)
+}
+
+fn base(kind: FeedbackKind) -> Scenario {
+    if kind == FeedbackKind::Smo {
+        Scenario::paper_smo()
+    } else {
+        Scenario::paper_step_by_step()
+    }
+}
+
+fn name(kind: FeedbackKind) -> &'static str {
+    if kind == FeedbackKind::Smo { "observer 1" } else { "observer 2" }
+}
+
+fn main() {
+    let kinds = [FeedbackKind::Smo, FeedbackKind::StepByStep];
+    println!("## Residual estimation error against the sample rate (max over steps 3-5)\n");
+    println!("| observer | discretization | rate (kHz) | outcome | max abs(psi - psi_hat) (rad) | max abs(dpsi - dpsi_hat) (rad/s) |");
+    println!("|---|---|---|---|---|---|");
+    let mut jobs = vec![];
+    for k in kinds {
+        for d in [Discretization::Explicit, Discretization::Implicit] {
+            for r in [1.0, 2.0, 5.0, 10.0, 20.0] {
+                jobs.push((k, d, r));
+            }
+        }
+    }
+    let rows: Vec<String> = jobs
+        .par_iter()
+        .map(|&(k, d, r)| {
+            let mut sc = base(k);
+            sc.simulation.sample_rate = r * 1000.0;
+            sc.observer.smo.discretization = d;
+            sc.observer.step_by_step.discretization = d;
+            let (o, h) = run(&sc, k, 5, 3);
+            format!("| {} | {:?} | {r} | {o} | {:.2e} | {:.2e} |", name(k), d, h.psi, h.dpsi)
+        })
+        .collect();
+    rows.iter().for_each(|r| println!("{r}"));
+
+    println!("\n## Measurement noise (20 steps; errors at the last impact, cycle from the last step)\n");
+    println!("| observer | angle noise (rad) | velocity noise (rad/s) | outcome | steps | psi error (rad) | dpsi error (rad/s) | thetadot1- (rad/s) |");
+    println!("|---|---|---|---|---|---|---|---|");
+    let mut jobs = vec![];
+    for n in [0.0, 1e-6, 1e-5, 1e-4, 1e-3] {
+        jobs.push((FeedbackKind::Smo, n, 0.0));
+        jobs.push((FeedbackKind::StepByStep, n, 0.0));
+    }
+    for v in [1e-4, 1e-3, 1e-2, 1e-1] {
+        jobs.push((FeedbackKind::Smo, 0.0, v));
+    }
+    let rows: Vec<String> = jobs
+        .par_iter()
+        .map(|&(k, n, v)| {
+            let mut sc = base(k);
+            sc.simulation.sensor.noise_std = n;
+            sc.simulation.sensor.velocity_noise_std = v;
+            sc.simulation.sensor.seed = 7;
+            let (o, h) = run(&sc, k, 20, 1);
+            let last = h.steps.last();
+            format!(
+                "| {} | {n:e} | {v:e} | {o} | {} | {} | {} | {} |",
+                name(k),
+                h.steps.len(),
+                last.map(|r| format!("{:+.1e}", r.psi_error_at_impact)).unwrap_or("-".into()),
+                last.map(|r| format!("{:+.1e}", r.dpsi_error_at_impact)).unwrap_or("-".into()),
+                last.map(|r| format!("{:.5}", r.thetadot1_minus)).unwrap_or("-".into()),
+            )
+        })
+        .collect();
+    rows.iter().for_each(|r| println!("{r}"));
+
+    println!("\n## Encoder quantization (motor side, gear ratio 50; 20 steps)\n");
+    println!("| observer | counts/rev | joint resolution (rad) | outcome | steps | psi error (rad) | dpsi error (rad/s) |");
+    println!("|---|---|---|---|---|---|---|");
+    let mut jobs = vec![];
+    for c in [500u64, 1000, 2000, 4096, 16384] {
+        jobs.push((FeedbackKind::Smo, c));
+        jobs.push((FeedbackKind::StepByStep, c));
+    }
+    let rows: Vec<String> = jobs
+        .par_iter()
+        .map(|&(k, c)| {
+            let mut sc = base(k);
+            sc.simulation.sensor.encoder_counts = Some(c);
+            let (o, h) = run(&sc, k, 20, 1);
+            let last = h.steps.last();
+            format!(
+                "| {} | {c} | {:.2e} | {o} | {} | {} | {} |",
+                name(k),
+                std::f64::consts::TAU / (c as f64 * 50.0),
+                h.steps.len(),
+                last.map(|r| format!("{:+.1e}", r.psi_error_at_impact)).unwrap_or("-".into()),
+                last.map(|r| format!("{:+.1e}", r.dpsi_error_at_impact)).unwrap_or("-".into()),
+            )
+        })
+        .collect();
+    rows.iter().for_each(|r| println!("{r}"));
+
+    println!("\n## Coulomb friction in the plant (60 steps)\n");
+    println!("| feedback | friction (N.m) | outcome | steps | psi error at last impact (rad) | dpsi error (rad/s) | thetadot1- (rad/s) | step period (s) |");
+    println!("|---|---|---|---|---|---|---|---|");
+    let jobs = [
+        (FeedbackKind::TrueState, 2.0),
+        (FeedbackKind::Smo, 2.0),
+        (FeedbackKind::StepByStep, 2.0),
+        (FeedbackKind::Smo, 0.5),
+        (FeedbackKind::Smo, 1.0),
+    ];
+    let rows: Vec<String> = jobs
+        .par_iter()
+        .map(|&(k, f)| {
+            let mut sc = if k == FeedbackKind::StepByStep { Scenario::paper_step_by_step() } else { Scenario::paper_smo() };
+            sc.simulation.friction = f;
+            let (o, h) = run(&sc, k, 60, 1);
+            let last = h.steps.last();
+            format!(
+                "| {:?} | {f} | {o} | {} | {} | {} | {} | {} |",
+                k,
+                h.steps.len(),
+                last.map(|r| format!("{:+.2e}", r.psi_error_at_impact)).unwrap_or("-".into()),
+                last.map(|r| format!("{:+.2e}", r.dpsi_error_at_impact)).unwrap_or("-".into()),
+                last.map(|r| format!("{:.5}", r.thetadot1_minus)).unwrap_or("-".into()),
+                last.map(|r| format!("{:.4}", r.duration)).unwrap_or("-".into()),
+            )
+        })
+        .collect();
+    rows.iter().for_each(|r| println!("{r}"));
+}
