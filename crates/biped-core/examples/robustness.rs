@@ -47,13 +47,19 @@ fn base(kind: FeedbackKind) -> Scenario {
 }
 
 fn name(kind: FeedbackKind) -> &'static str {
-    if kind == FeedbackKind::Smo { "observer 1" } else { "observer 2" }
+    if kind == FeedbackKind::Smo {
+        "observer 1"
+    } else {
+        "observer 2"
+    }
 }
 
 fn main() {
     let kinds = [FeedbackKind::Smo, FeedbackKind::StepByStep];
     println!("## Residual estimation error against the sample rate (max over steps 3-5)\n");
-    println!("| observer | discretization | rate (kHz) | outcome | max abs(psi - psi_hat) (rad) | max abs(dpsi - dpsi_hat) (rad/s) |");
+    println!(
+        "| observer | discretization | rate (kHz) | outcome | max abs(psi - psi_hat) (rad) | max abs(dpsi - dpsi_hat) (rad/s) |"
+    );
     println!("|---|---|---|---|---|---|");
     let mut jobs = vec![];
     for k in kinds {
@@ -71,13 +77,23 @@ fn main() {
             sc.observer.smo.discretization = d;
             sc.observer.step_by_step.discretization = d;
             let (o, h) = run(&sc, k, 5, 3);
-            format!("| {} | {:?} | {r} | {o} | {:.2e} | {:.2e} |", name(k), d, h.psi, h.dpsi)
+            format!(
+                "| {} | {:?} | {r} | {o} | {:.2e} | {:.2e} |",
+                name(k),
+                d,
+                h.psi,
+                h.dpsi
+            )
         })
         .collect();
     rows.iter().for_each(|r| println!("{r}"));
 
-    println!("\n## Measurement noise (20 steps; errors at the last impact, cycle from the last step)\n");
-    println!("| observer | angle noise (rad) | velocity noise (rad/s) | outcome | steps | psi error (rad) | dpsi error (rad/s) | thetadot1- (rad/s) |");
+    println!(
+        "\n## Measurement noise (20 steps; errors at the last impact, cycle from the last step)\n"
+    );
+    println!(
+        "| observer | angle noise (rad) | velocity noise (rad/s) | outcome | steps | psi error (rad) | dpsi error (rad/s) | thetadot1- (rad/s) |"
+    );
     println!("|---|---|---|---|---|---|---|---|");
     let mut jobs = vec![];
     for n in [0.0, 1e-6, 1e-5, 1e-4, 1e-3] {
@@ -100,16 +116,21 @@ fn main() {
                 "| {} | {n:e} | {v:e} | {o} | {} | {} | {} | {} |",
                 name(k),
                 h.steps.len(),
-                last.map(|r| format!("{:+.1e}", r.psi_error_at_impact)).unwrap_or("-".into()),
-                last.map(|r| format!("{:+.1e}", r.dpsi_error_at_impact)).unwrap_or("-".into()),
-                last.map(|r| format!("{:.5}", r.thetadot1_minus)).unwrap_or("-".into()),
+                last.map(|r| format!("{:+.1e}", r.psi_error_at_impact))
+                    .unwrap_or("-".into()),
+                last.map(|r| format!("{:+.1e}", r.dpsi_error_at_impact))
+                    .unwrap_or("-".into()),
+                last.map(|r| format!("{:.5}", r.thetadot1_minus))
+                    .unwrap_or("-".into()),
             )
         })
         .collect();
     rows.iter().for_each(|r| println!("{r}"));
 
     println!("\n## Encoder quantization (motor side, gear ratio 50; 20 steps)\n");
-    println!("| observer | counts/rev | joint resolution (rad) | outcome | steps | psi error (rad) | dpsi error (rad/s) |");
+    println!(
+        "| observer | counts/rev | joint resolution (rad) | outcome | steps | psi error (rad) | dpsi error (rad/s) |"
+    );
     println!("|---|---|---|---|---|---|---|");
     let mut jobs = vec![];
     for c in [500u64, 1000, 2000, 4096, 16384] {
@@ -128,15 +149,19 @@ fn main() {
                 name(k),
                 std::f64::consts::TAU / (c as f64 * 50.0),
                 h.steps.len(),
-                last.map(|r| format!("{:+.1e}", r.psi_error_at_impact)).unwrap_or("-".into()),
-                last.map(|r| format!("{:+.1e}", r.dpsi_error_at_impact)).unwrap_or("-".into()),
+                last.map(|r| format!("{:+.1e}", r.psi_error_at_impact))
+                    .unwrap_or("-".into()),
+                last.map(|r| format!("{:+.1e}", r.dpsi_error_at_impact))
+                    .unwrap_or("-".into()),
             )
         })
         .collect();
     rows.iter().for_each(|r| println!("{r}"));
 
     println!("\n## Coulomb friction in the plant (60 steps)\n");
-    println!("| feedback | friction (N.m) | outcome | steps | psi error at last impact (rad) | dpsi error (rad/s) | thetadot1- (rad/s) | step period (s) |");
+    println!(
+        "| feedback | friction (N.m) | outcome | steps | psi error at last impact (rad) | dpsi error (rad/s) | thetadot1- (rad/s) | step period (s) |"
+    );
     println!("|---|---|---|---|---|---|---|---|");
     let jobs = [
         (FeedbackKind::TrueState, 2.0),
@@ -148,7 +173,11 @@ fn main() {
     let rows: Vec<String> = jobs
         .par_iter()
         .map(|&(k, f)| {
-            let mut sc = if k == FeedbackKind::StepByStep { Scenario::paper_step_by_step() } else { Scenario::paper_smo() };
+            let mut sc = if k == FeedbackKind::StepByStep {
+                Scenario::paper_step_by_step()
+            } else {
+                Scenario::paper_smo()
+            };
             sc.simulation.friction = f;
             let (o, h) = run(&sc, k, 60, 1);
             let last = h.steps.last();
@@ -156,10 +185,14 @@ fn main() {
                 "| {:?} | {f} | {o} | {} | {} | {} | {} | {} |",
                 k,
                 h.steps.len(),
-                last.map(|r| format!("{:+.2e}", r.psi_error_at_impact)).unwrap_or("-".into()),
-                last.map(|r| format!("{:+.2e}", r.dpsi_error_at_impact)).unwrap_or("-".into()),
-                last.map(|r| format!("{:.5}", r.thetadot1_minus)).unwrap_or("-".into()),
-                last.map(|r| format!("{:.4}", r.duration)).unwrap_or("-".into()),
+                last.map(|r| format!("{:+.2e}", r.psi_error_at_impact))
+                    .unwrap_or("-".into()),
+                last.map(|r| format!("{:+.2e}", r.dpsi_error_at_impact))
+                    .unwrap_or("-".into()),
+                last.map(|r| format!("{:.5}", r.thetadot1_minus))
+                    .unwrap_or("-".into()),
+                last.map(|r| format!("{:.4}", r.duration))
+                    .unwrap_or("-".into()),
             )
         })
         .collect();
