@@ -7,7 +7,16 @@ use std::path::Path;
 fn basin(dir: &Path, extra: &[&str], threads: &str) {
     let mut c = Command::cargo_bin("biped").unwrap();
     c.env("RAYON_NUM_THREADS", threads)
-        .args(["basin", "--scenario", "paper-smo", "--grid", "2x2x3", "--max-steps", "4", "--out"])
+        .args([
+            "basin",
+            "--scenario",
+            "paper-smo",
+            "--grid",
+            "2x2x3",
+            "--max-steps",
+            "4",
+            "--out",
+        ])
         .arg(dir)
         .args(extra);
     c.assert().success();
@@ -32,17 +41,34 @@ fn shards_merge_to_the_whole_run_and_threads_do_not_change_results() {
     basin(&s2, &["--shard", "2/3"], "2");
     basin(&s3, &["--shard", "3/3"], "1");
     let mut m = Command::cargo_bin("biped").unwrap();
-    m.arg("merge").arg(&s3).arg(&s1).arg(&s2).arg("--out").arg(&merged);
+    m.arg("merge")
+        .arg(&s3)
+        .arg(&s1)
+        .arg(&s2)
+        .arg("--out")
+        .arg(&merged);
     m.assert().success();
     for f in ["basin.csv", "basin.json"] {
-        assert_eq!(read(&whole.join(f)), read(&merged.join(f)), "{f}: merge differs");
-        assert_eq!(read(&whole.join(f)), read(&one.join(f)), "{f}: 1 vs 2 threads differ");
+        assert_eq!(
+            read(&whole.join(f)),
+            read(&merged.join(f)),
+            "{f}: merge differs"
+        );
+        assert_eq!(
+            read(&whole.join(f)),
+            read(&one.join(f)),
+            "{f}: 1 vs 2 threads differ"
+        );
     }
     // A missing shard is refused.
     let mut m = Command::cargo_bin("biped").unwrap();
-    m.arg("merge").arg(&s1).arg(&s2).arg("--out").arg(tmp.path().join("bad"));
-    m.assert()
-        .code(2)
-        .stderr("error: the shards cover 8 of the grid's 12 points (missing or duplicated shards)\n");
+    m.arg("merge")
+        .arg(&s1)
+        .arg(&s2)
+        .arg("--out")
+        .arg(tmp.path().join("bad"));
+    m.assert().code(2).stderr(
+        "error: the shards cover 8 of the grid's 12 points (missing or duplicated shards)\n",
+    );
     assert!(!tmp.path().join("bad").exists());
 }

@@ -36,8 +36,16 @@ fn return_map_spectrum_agrees_with_lambda() {
     // dynamics: one non-zero eigenvalue, the slope of the restricted map.
     let m = lambda_map(&sc, FeedbackKind::TrueState, -1.7, -1.5, 3, (0.0, 0.0)).unwrap();
     let slope = m.slope.expect("fixed point inside [-1.7, -1.5]");
-    assert!((r.spectral_radius - slope).abs() < 5e-3, "{} vs {slope}", r.spectral_radius);
-    let small = r.eigenvalues.iter().filter(|e| e.re.hypot(e.im) < 1e-3).count();
+    assert!(
+        (r.spectral_radius - slope).abs() < 5e-3,
+        "{} vs {slope}",
+        r.spectral_radius
+    );
+    let small = r
+        .eigenvalues
+        .iter()
+        .filter(|e| e.re.hypot(e.im) < 1e-3)
+        .count();
     assert_eq!(small, 4, "{:?}", r.eigenvalues);
     // The step study: the radius does not depend on the finite-difference step.
     for [_, rho] in &r.step_study {
