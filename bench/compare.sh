@@ -4,16 +4,19 @@
 #
 # Usage: bench/compare.sh [STEPS]   (default 10)
 #        RUST_SIDE=example bench/compare.sh   (time the crate's `walk` example instead of the CLI)
+#        RUST_RUNS=9 bench/compare.sh   (timed Rust runs, median kept; default 5)
 #
 # 1. creates bench/.venv with pinned numpy and scipy if missing;
 # 2. builds the Rust CLI and runs it once untimed (so neither compilation nor a cold cache is
-#    timed), then times `biped simulate --scenario paper-smo --feedback true-state`;
+#    timed), then times `biped simulate --scenario paper-smo --feedback true-state` RUST_RUNS
+#    times (median);
 # 3. times the Python baseline on the same scenario;
 # 4. fails (non-zero exit) unless every step's thetadot1_minus agrees within 1e-6 rad/s;
 # 5. prints both wall-clock times and their ratio.
 set -euo pipefail
 
 STEPS="${1:-10}"
+RUST_RUNS="${RUST_RUNS:-5}"
 TOL=1e-6
 NUMPY_VERSION=2.3.5
 SCIPY_VERSION=1.16.3
@@ -30,6 +33,7 @@ die() {
 }
 
 [[ "$STEPS" =~ ^[1-9][0-9]*$ ]] || die "STEPS must be a positive integer, got '$STEPS'"
+[[ "$RUST_RUNS" =~ ^[1-9][0-9]*$ ]] || die "RUST_RUNS must be a positive integer, got '$RUST_RUNS'"
 
 # --- (a) Python environment --------------------------------------------------------------------
 if [[ ! -x "$VENV/bin/python" ]]; then
@@ -50,6 +54,8 @@ now() { date +%s.%N; }
 elapsed() { "$PY" -c "import sys; print(float(sys.argv[2]) - float(sys.argv[1]))" "$1" "$2"; }
 
 # --- (b) Rust side -----------------------------------------------------------------------------
+# Wall-clock times on a shared machine depend on what else runs: the load is printed with them.
+LOAD="$(cut -d' ' -f1-3 /proc/loadavg 2>/dev/null || echo unknown)"
 cd "$ROOT"
 echo "building the Rust CLI (release)" >&2
 TARGET_DIR="${CARGO_TARGET_DIR:-$ROOT/target}"
@@ -72,11 +78,18 @@ if [[ "$RUST_KIND" == example ]]; then
     RUST_ARGS=(paper-smo true-state "$STEPS")
     "$BIN" "${RUST_ARGS[@]}" >"$WORK/rust.out" || die "the walk example failed too"
 fi
-# The untimed run above warmed the binary; now the timed one.
-t0="$(now)"
-"$BIN" "${RUST_ARGS[@]}" >"$WORK/rust.out"
-t1="$(now)"
-RUST_S="$(elapsed "$t0" "$t1")"
+# The untimed run above warmed the binary; now the timed ones. The Rust run is short (about
+# 0.1 s), so one scheduling hiccup on a shared machine is a large fraction of it: time it
+# RUST_RUNS times and keep the median.
+RUST_TIMES=()
+for _ in $(seq "$RUST_RUNS"); do
+    t0="$(now)"
+    "$BIN" "${RUST_ARGS[@]}" >"$WORK/rust.out"
+    t1="$(now)"
+    RUST_TIMES+=("$(elapsed "$t0" "$t1")")
+done
+RUST_S="$("$PY" -c "import statistics, sys; print(statistics.median(map(float, sys.argv[1:])))" "${RUST_TIMES[@]}")"
+RUST_MIN="$("$PY" -c "import sys; print(min(map(float, sys.argv[1:])))" "${RUST_TIMES[@]}")"
 
 # --- Python side -------------------------------------------------------------------------------
 echo "running the Python baseline ($STEPS steps; a few seconds a step)" >&2
@@ -86,13 +99,15 @@ t1="$(now)"
 PY_S="$(elapsed "$t0" "$t1")"
 
 # --- (c) agreement and (d) timings --------------------------------------------------------------
-"$PY" - "$RUST_KIND" "$WORK/rust.out" "$WORK/python.json" "$STEPS" "$TOL" "$RUST_S" "$PY_S" <<'EOF'
+"$PY" - "$RUST_KIND" "$WORK/rust.out" "$WORK/python.json" "$STEPS" "$TOL" "$RUST_S" "$PY_S" \
+    "$RUST_MIN" "$RUST_RUNS" "$LOAD" <<'EOF'
 import json
 import re
 import sys
 
-kind, rust_path, py_path, steps, tol, rust_s, py_s = sys.argv[1:]
+kind, rust_path, py_path, steps, tol, rust_s, py_s, rust_min, runs, load = sys.argv[1:]
 steps, tol, rust_s, py_s = int(steps), float(tol), float(rust_s), float(py_s)
+rust_min, runs = float(rust_min), int(runs)
 
 if kind == "cli":
     rust = json.load(open(rust_path))
@@ -120,5 +135,7 @@ if bad:
              f"(max |diff| {worst:.3e})")
 print(f"agreement: max |diff| {worst:.2e} rad/s over {steps} steps (tolerance {tol:g})")
 print(f"python: {py_s:.2f} s (in-process {py['wall_time_s']:.2f} s), "
-      f"rust: {rust_s:.3f} s ({kind}), ratio: {py_s / rust_s:.0f}x")
+      f"rust: {rust_s:.3f} s ({kind}, median of {runs}; min {rust_min:.3f} s), "
+      f"ratio: {py_s / rust_s:.0f}x")
+print(f"load average before the comparison: {load}")
 EOF

@@ -31,6 +31,37 @@ pub enum Command {
     Basin(BasinArgs),
     /// Join the outputs of `basin --shard K/N` runs into the output of the whole grid.
     Merge(MergeArgs),
+    /// Time the closed loop on this machine: real-time factor, cost per sample, controller and
+    /// observer cost per sample.
+    Bench(BenchArgs),
+    /// Regenerate every figure of the paper with its data, a report and a claims table.
+    Reproduce(ReproduceArgs),
+}
+
+/// `biped reproduce`.
+#[derive(Args, Debug)]
+pub struct ReproduceArgs {
+    /// Output directory (figures, CSV, claims.json, summary.json, report.html, REPORT.md).
+    #[arg(long, value_name = "DIR", default_value = "results")]
+    pub out: PathBuf,
+    /// Coarser grids for λ and the basin: seconds instead of about a minute.
+    #[arg(long)]
+    pub quick: bool,
+}
+
+/// `biped bench`.
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Scenario for every feedback path (default: paper-smo for true-state feedback and
+    /// observer 1, paper-step-by-step for observer 2).
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Steps walked by each feedback path.
+    #[arg(long, default_value_t = 20)]
+    pub steps: usize,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `biped basin`.

@@ -9,7 +9,9 @@
 mod cli;
 mod commands;
 mod config;
+mod figures;
 mod output;
+mod report;
 
 use clap::Parser;
 use std::process::ExitCode;
@@ -32,6 +34,13 @@ pub fn bad_input(msg: impl Into<String>) -> anyhow::Error {
 }
 
 fn main() -> ExitCode {
+    // Rust ignores SIGPIPE, so writing to a closed pipe (`biped ... | head`) would panic; the
+    // default action ends the process quietly, as other command-line tools do.
+    #[cfg(unix)]
+    // SAFETY: called once at start-up, before any other thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let args = cli::Cli::parse();
     match commands::run(args) {
         Ok(()) => ExitCode::SUCCESS,

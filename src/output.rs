@@ -65,9 +65,12 @@ pub fn write_csv(
 /// Deterministic number formatting: shortest round-trip representation, `NaN` never written
 /// silently (it becomes an empty field).
 pub fn fmt_num(v: f64) -> String {
-    if v.is_finite() {
-        format!("{v}")
-    } else {
+    if !v.is_finite() {
         String::new()
+    } else if v != 0.0 && (v.abs() < 1e-4 || v.abs() >= 1e15) {
+        // Shortest round-trip form in scientific notation for tiny and huge values.
+        format!("{v:e}")
+    } else {
+        format!("{v}")
     }
 }

@@ -1,9 +1,11 @@
 //! One module per subcommand.
 
 mod basin;
+mod bench;
 mod inspect;
 mod observability;
 mod poincare;
+mod reproduce;
 mod simulate;
 
 use crate::cli::{Cli, Command};
@@ -19,6 +21,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::ReturnMap(a) => poincare::run_return_map(&a),
         Command::Basin(a) => basin::run(&a),
         Command::Merge(a) => basin::merge(&a),
+        Command::Bench(a) => bench::run(&a),
+        Command::Reproduce(a) => reproduce::run(&a),
         Command::Scenario(a) => {
             let sc = biped_core::scenario::Scenario::builtin(&a.name).ok_or_else(|| {
                 crate::bad_input(format!(

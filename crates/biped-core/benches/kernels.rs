@@ -1,0 +1,172 @@
+//! Per-call costs of the kernels the closed loop runs every sample or every step: the swing
+//! dynamics, the controller, one update of each observer, the observability maps and the
+//! impact map. All on states of a settled walk (see `common`). Numbers in `README.md`.
+
+mod common;
+
+use biped_core::control::{DecouplingController, generalised};
+use biped_core::model::{BipedModel, State};
+use biped_core::observer::observability::{self, ObservabilityMap};
+use biped_core::observer::{Discretization, StateObserver, StepByStepObserver, TwistingObserver};
+use biped_core::scenario::{FeedbackKind, Scenario};
+use common::{
+    RecordedStep, Replay, max_abs_diff, record_step, scenario_for, settled, with_discretization,
+};
+use criterion::{Criterion, criterion_group, criterion_main};
+use std::hint::black_box;
+
+/// A settled scenario and its first step, every sample recorded.
+fn recorded(sc: Scenario, kind: FeedbackKind) -> (Scenario, RecordedStep) {
+    let s = settled(&sc, kind);
+    let step = record_step(&s, kind);
+    (s, step)
+}
+
+fn controller(sc: &Scenario) -> DecouplingController {
+    DecouplingController::new(sc.biped().unwrap(), sc.controller, sc.gait).unwrap()
+}
+
+fn model_benches(c: &mut Criterion) {
+    let (sc, step) = recorded(
+        scenario_for(FeedbackKind::TrueState),
+        FeedbackKind::TrueState,
+    );
+    let model = BipedModel::paper();
+    // A mid-step state and torque of the settled gait.
+    let mid = step.x.len() / 2;
+    let x = step.x[mid];
+    let tau = generalised(&step.torque[mid]);
+    c.bench_function("model/flow", |b| {
+        b.iter(|| model.flow(black_box(&x), black_box(&tau)))
+    });
+    c.bench_function("model/drift_jacobian", |b| {
+        b.iter(|| model.drift_jacobian(black_box(&x)))
+    });
+    let x_minus = State::from_paper(sc.initial.true_state).to_vector();
+    c.bench_function("model/impact", |b| {
+        b.iter(|| model.impact(black_box(&x_minus)))
+    });
+    let mut g = c.benchmark_group("observability/evaluate");
+    for map in ObservabilityMap::ALL {
+        g.bench_function(map.name(), |b| {
+            b.iter(|| observability::evaluate(&model, black_box(map), black_box(&x)))
+        });
+    }
+    g.finish();
+}
+
+fn controller_benches(c: &mut Criterion) {
+    let (sc, step) = recorded(scenario_for(FeedbackKind::Smo), FeedbackKind::Smo);
+    let ctl = controller(&sc);
+    let xs = &step.x_hat;
+    let mut g = c.benchmark_group("controller");
+    // Cycle over the step's estimates so branches and saturation see the real mix.
+    let mut i = 0;
+    g.bench_function("torque", |b| {
+        b.iter(|| {
+            i = (i + 1) % xs.len();
+            ctl.torque(black_box(&xs[i]))
+        })
+    });
+    g.bench_function("lie_derivatives", |b| {
+        b.iter(|| {
+            i = (i + 1) % xs.len();
+            ctl.lie_derivatives(black_box(&xs[i]))
+        })
+    });
+    g.bench_function("lie_derivatives_ad", |b| {
+        b.iter(|| {
+            i = (i + 1) % xs.len();
+            ctl.lie_derivatives_ad(black_box(&xs[i]))
+        })
+    });
+    g.finish();
+}
+
+fn observer_benches(c: &mut Criterion) {
+    let mut g = c.benchmark_group("observer/update");
+    // Observer 1, Prop. 3, both discretizations; each replays a step of its own closed loop, so
+    // the replayed estimate must end where the loop's did.
+    for (name, d) in [
+        ("smo_implicit", Discretization::Implicit),
+        ("smo_explicit", Discretization::Explicit),
+    ] {
+        let base = with_discretization(scenario_for(FeedbackKind::Smo), d);
+        let (sc, step) = recorded(base, FeedbackKind::Smo);
+        let x0 = State::from_paper(sc.initial.estimate).to_vector();
+        let obs = TwistingObserver::new(sc.biped().unwrap(), sc.observer.smo, x0).unwrap();
+        let mut r = Replay::new(obs, &sc, &step);
+        let end = r.run_once();
+        assert!(
+            max_abs_diff(&end, step.x_hat.last().unwrap()) < 1e-9,
+            "{name} replay"
+        );
+        g.bench_function(name, |b| b.iter(|| r.update()));
+        assert_eq!(r.faults, 0, "{name}");
+    }
+    // Observer 2 replayed on a step of its own loop, held in {3,3} (D_SW tiny: never switches)
+    // or in {4,2} (D_SW huge: switches at the first sample).
+    let (sc, step) = recorded(
+        scenario_for(FeedbackKind::StepByStep),
+        FeedbackKind::StepByStep,
+    );
+    for (name, d_sw) in [("step_by_step_33", 1e-300), ("step_by_step_42", 1e300)] {
+        let mut p = sc.observer.step_by_step;
+        p.d_sw = d_sw;
+        let x0 = State::from_paper(sc.initial.estimate).to_vector();
+        let obs = StepByStepObserver::new(sc.biped().unwrap(), p, x0).unwrap();
+        let mut r = Replay::new(obs, &sc, &step);
+        let end = r.run_once();
+        let switched = r.obs.is_switched();
+        assert_eq!(switched, d_sw > 1.0, "{name}: mode");
+        eprintln!(
+            "{name}: replayed step of {} samples, |x_hat - x| at the end = {:.1e}",
+            r.len(),
+            max_abs_diff(&end, step.x.last().unwrap())
+        );
+        g.bench_function(name, |b| b.iter(|| r.update()));
+        assert_eq!(r.faults, 0, "{name}");
+        assert_eq!(r.obs.is_switched(), d_sw > 1.0, "{name}: mode");
+    }
+    g.finish();
+}
+
+/// Controller plus observer on one sample, as the loop runs them.
+fn per_sample_benches(c: &mut Criterion) {
+    let mut g = c.benchmark_group("per_sample");
+    let (sc, step) = recorded(scenario_for(FeedbackKind::Smo), FeedbackKind::Smo);
+    let ctl = controller(&sc);
+    let x0 = State::from_paper(sc.initial.estimate).to_vector();
+    let obs = TwistingObserver::new(sc.biped().unwrap(), sc.observer.smo, x0).unwrap();
+    let mut r = Replay::new(obs, &sc, &step);
+    g.bench_function("controller+smo", |b| {
+        b.iter(|| {
+            r.update();
+            ctl.torque(&r.obs.estimate())
+        })
+    });
+    let (sc, step) = recorded(
+        scenario_for(FeedbackKind::StepByStep),
+        FeedbackKind::StepByStep,
+    );
+    let ctl = controller(&sc);
+    let x0 = State::from_paper(sc.initial.estimate).to_vector();
+    let obs = StepByStepObserver::new(sc.biped().unwrap(), sc.observer.step_by_step, x0).unwrap();
+    let mut r = Replay::new(obs, &sc, &step);
+    g.bench_function("controller+step_by_step", |b| {
+        b.iter(|| {
+            r.update();
+            ctl.torque(&r.obs.estimate())
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(
+    benches,
+    model_benches,
+    controller_benches,
+    observer_benches,
+    per_sample_benches
+);
+criterion_main!(benches);

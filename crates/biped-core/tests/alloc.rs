@@ -1,0 +1,178 @@
+//! No heap allocation inside the sample loop (ARCHITECTURE.md, principle 10).
+//!
+//! A counting global allocator (this test binary only) counts the allocations made on the
+//! current thread while a flag is set. A closed-loop run allocates a constant number of times
+//! (outcome strings and the like, built once); if it allocated per sample or per step, a 6-step
+//! run would allocate more than a 2-step run. The controller and each observer are also called
+//! directly, many times, and must allocate nothing.
+
+use biped_core::control::DecouplingController;
+use biped_core::model::{State, StateVector};
+use biped_core::observer::{StateObserver, StepByStepObserver, TwistingObserver};
+use biped_core::scenario::{FeedbackKind, Scenario};
+use biped_core::simulate::{NoHooks, Outcome, Recorder, Sensor};
+use nalgebra::Vector2;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    // `const` initialisation: reading the flag never allocates nor registers a destructor.
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn note() {
+    if COUNTING.with(|c| c.get()) {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        note();
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        note();
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        note();
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Serialises the counted sections: the tests run on parallel threads and share the counter.
+static MEASURING: Mutex<()> = Mutex::new(());
+
+/// Allocations made on this thread by `f`. Only a thread whose flag is set counts, and only one
+/// thread at a time has it set, so the difference is `f`'s.
+fn allocations<R>(f: impl FnOnce() -> R) -> (usize, R) {
+    let _one_at_a_time = MEASURING.lock().unwrap_or_else(|e| e.into_inner());
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    COUNTING.with(|c| c.set(true));
+    let r = f();
+    COUNTING.with(|c| c.set(false));
+    (ALLOCATIONS.load(Ordering::Relaxed) - before, r)
+}
+
+fn scenario_for(kind: FeedbackKind) -> Scenario {
+    match kind {
+        FeedbackKind::StepByStep => Scenario::paper_step_by_step(),
+        _ => Scenario::paper_smo(),
+    }
+}
+
+const KINDS: [FeedbackKind; 3] = [
+    FeedbackKind::TrueState,
+    FeedbackKind::Smo,
+    FeedbackKind::StepByStep,
+];
+
+#[test]
+fn the_counter_counts() {
+    let (n, v) = allocations(|| vec![1.0f64; 16]);
+    assert_eq!((n, v.len()), (1, 16));
+    let (n, _) = allocations(|| std::hint::black_box(1.0f64).sin());
+    assert_eq!(n, 0);
+}
+
+#[test]
+fn closed_loop_allocations_do_not_grow_with_the_number_of_steps() {
+    for kind in KINDS {
+        let sc = scenario_for(kind);
+        let x0 = sc.initial_true();
+        // Warm-up: anything lazily initialised on a first run (none expected) happens here.
+        let mut lp = sc.closed_loop(kind).unwrap();
+        assert_eq!(lp.run(&x0, 1, &mut NoHooks).outcome, Outcome::Walking);
+        // A fresh loop for each run: `run` does not reset the observer (a second run on the same
+        // `ClosedLoop` starts from the estimate the first one ended with). Building the loop is
+        // not counted; the two runs differ only by the 4 extra steps (about 16 000 samples).
+        let (mut a, mut b) = (sc.closed_loop(kind).unwrap(), sc.closed_loop(kind).unwrap());
+        let (short, s2) = allocations(|| a.run(&x0, 2, &mut NoHooks));
+        let (long, s6) = allocations(|| b.run(&x0, 6, &mut NoHooks));
+        assert_eq!(s2.outcome, Outcome::Walking, "{kind:?}");
+        assert_eq!(s6.outcome, Outcome::Walking, "{kind:?}");
+        assert_eq!(
+            short, long,
+            "{kind:?}: a 2-step run allocates {short} times, a 6-step run {long} times"
+        );
+        eprintln!("{kind:?}: {short} allocations in a 2-step run, {long} in a 6-step run");
+        // And the constant itself is small.
+        assert!(short <= 4, "{kind:?}: {short} allocations in a 2-step run");
+    }
+}
+
+/// The true states and torques of one step of `kind`'s own loop, every sample.
+fn recorded_step(sc: &Scenario, kind: FeedbackKind) -> Vec<(f64, StateVector, Vector2<f64>)> {
+    let mut lp = sc.closed_loop(kind).unwrap();
+    let mut rec = Recorder::new(1);
+    lp.run(&sc.initial_true(), 1, &mut rec);
+    rec.samples
+        .iter()
+        .map(|s| {
+            (
+                s.t,
+                State::from_paper(s.x).to_vector(),
+                Vector2::new(s.torque[0], s.torque[1]),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn controller_and_observer_updates_allocate_nothing() {
+    for kind in [FeedbackKind::Smo, FeedbackKind::StepByStep] {
+        let sc = scenario_for(kind);
+        let model = sc.biped().unwrap();
+        let ctl = DecouplingController::new(model.clone(), sc.controller, sc.gait).unwrap();
+        let x0 = State::from_paper(sc.initial.estimate).to_vector();
+        let mut obs: Box<dyn StateObserver> = match kind {
+            FeedbackKind::Smo => {
+                Box::new(TwistingObserver::new(model, sc.observer.smo, x0).unwrap())
+            }
+            _ => Box::new(StepByStepObserver::new(model, sc.observer.step_by_step, x0).unwrap()),
+        };
+        let samples = recorded_step(&sc, kind);
+        let h = 1.0 / sc.simulation.sample_rate;
+        let mut sensor = Sensor::new(sc.simulation.sensor, sc.model.gear_ratio);
+        let meas: Vec<_> = samples
+            .iter()
+            .map(|(t, x, _)| sensor.measure(*t, x, obs.uses_velocities()))
+            .collect();
+        obs.impact(&Vector2::zeros(), 0.0).unwrap();
+        let (n, ok) = allocations(|| {
+            let mut ok = true;
+            for k in 1..samples.len() {
+                ok &= obs.update(&meas[k], &samples[k - 1].2, h).is_ok();
+                ok &= ctl.torque(&obs.estimate()).is_ok();
+            }
+            ok
+        });
+        assert!(ok, "{kind:?}: an update or a torque failed");
+        assert_eq!(
+            n,
+            0,
+            "{kind:?}: {n} allocations in {} samples of update + torque",
+            samples.len() - 1
+        );
+        if kind == FeedbackKind::StepByStep {
+            let sw = obs.diagnostics().indices;
+            // The recorded step crosses the singularity of Φ33, so {4,2} was exercised too.
+            assert_eq!(sw, [4, 2], "observer 2 switched to {{4,2}} during the step");
+        }
+        let (n, _) = allocations(|| obs.impact(&Vector2::zeros(), 1e-4).unwrap());
+        assert_eq!(n, 0, "{kind:?}: the observer's impact allocates {n} times");
+    }
+}

@@ -1,0 +1,304 @@
+//! `biped bench`: how fast the closed loop runs on this machine.
+//!
+//! For true-state feedback and each observer: the whole loop walked `--steps` steps (wall time,
+//! simulated time, real-time factor, samples, cost per sample), then a micro-measurement of the
+//! per-sample cost of the controller and the observer alone, single thread: one step of the
+//! same loop is recorded (true states and torques at every sample), and its measurements are
+//! replayed through a fresh observer exactly as the loop feeds them, with `controller.torque`
+//! on each new estimate. The numbers of the development machine are in
+//! `crates/biped-core/benches/README.md`.
+
+use crate::cli::BenchArgs;
+use crate::config;
+use anyhow::{Context, Result};
+use biped_core::control::DecouplingController;
+use biped_core::model::{State, StateVector};
+use biped_core::observer::Measurement;
+use biped_core::scenario::{FeedbackKind, Scenario};
+use biped_core::simulate::{Recorder, Sample, Sensor, SimHooks, StepRecord};
+use nalgebra::Vector2;
+use serde::Serialize;
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+/// Counts the samples and keeps the step records (no per-sample allocation).
+#[derive(Default)]
+struct Counter {
+    samples: usize,
+    steps: Vec<StepRecord>,
+}
+
+impl SimHooks for Counter {
+    fn sample(&mut self, _s: &Sample) {
+        self.samples += 1;
+    }
+    fn step(&mut self, r: &StepRecord) {
+        self.steps.push(r.clone());
+    }
+}
+
+/// Per-sample costs of the controller and the observer on a replayed step (µs, median over the
+/// passes).
+#[derive(Serialize)]
+struct Micro {
+    /// Samples in the replayed step (updates per pass).
+    samples_per_pass: usize,
+    /// Passes over the step.
+    passes: usize,
+    /// `controller.torque` alone.
+    controller_us: f64,
+    /// `observer.update` alone (`null` for true-state feedback).
+    observer_us: Option<f64>,
+    /// `observer.update` then `controller.torque` on the new estimate, as the loop runs them.
+    controller_observer_us: f64,
+}
+
+/// One feedback path.
+#[derive(Serialize)]
+struct Case {
+    feedback: &'static str,
+    scenario: String,
+    outcome: &'static str,
+    steps_completed: usize,
+    /// Wall time of the whole run (s).
+    wall_s: f64,
+    /// Simulated time walked (s).
+    simulated_s: f64,
+    /// Simulated / wall.
+    real_time_factor: f64,
+    /// Controller/observer samples taken.
+    samples: usize,
+    /// Wall time per sample of the whole loop: plant integration, impacts, sensor, observer,
+    /// controller (µs).
+    loop_us_per_sample: f64,
+    micro: Option<Micro>,
+}
+
+#[derive(Serialize)]
+struct Report {
+    steps: usize,
+    sample_rate_hz: f64,
+    cases: Vec<Case>,
+}
+
+/// The scenario each path runs on by default: observer 2 on its own (from paper-smo's initial
+/// error it falls before the first impact), the others on paper-smo.
+fn default_scenario(kind: FeedbackKind) -> Scenario {
+    match kind {
+        FeedbackKind::StepByStep => Scenario::paper_step_by_step(),
+        _ => Scenario::paper_smo(),
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+/// Repeats `pass` (which returns its own timed duration) at least 3 times and until 0.3 s have
+/// been timed (at most 50 times); returns the median duration and the number of passes.
+fn repeat(mut pass: impl FnMut() -> Result<Duration>) -> Result<(f64, usize)> {
+    let mut times = Vec::new();
+    let mut total = Duration::ZERO;
+    while times.len() < 3 || (total < Duration::from_millis(300) && times.len() < 50) {
+        let d = pass()?;
+        total += d;
+        times.push(d.as_secs_f64());
+    }
+    let n = times.len();
+    Ok((median(times), n))
+}
+
+/// The micro-measurement on the step that follows the pre-impact states `x_minus`, `x_hat_minus`.
+fn micro(
+    sc: &Scenario,
+    kind: FeedbackKind,
+    last: &StepRecord,
+    ctl: &DecouplingController,
+) -> Result<Option<Micro>> {
+    let mut s = sc.clone();
+    s.initial.true_state = last.x_minus;
+    s.initial.estimate = last.x_hat_minus;
+    let mut lp = s.closed_loop(kind)?;
+    let mut rec = Recorder::new(1);
+    lp.run(&s.initial_true(), 1, &mut rec);
+    if rec.steps.is_empty() || rec.samples.len() < 2 {
+        return Ok(None);
+    }
+    let v = |a: &[f64; 6]| State::from_paper(*a).to_vector();
+    let x: Vec<StateVector> = rec.samples.iter().map(|p| v(&p.x)).collect();
+    let x_hat: Vec<StateVector> = rec.samples.iter().map(|p| v(&p.x_hat)).collect();
+    let torque: Vec<Vector2<f64>> = rec
+        .samples
+        .iter()
+        .map(|p| Vector2::new(p.torque[0], p.torque[1]))
+        .collect();
+    let n = x.len() - 1;
+    let per_sample = |d: f64| d / n as f64 * 1e6;
+    let (ctl_s, passes) = repeat(|| {
+        let t0 = Instant::now();
+        for xh in &x_hat[1..] {
+            black_box(ctl.torque(black_box(xh)).ok());
+        }
+        Ok(t0.elapsed())
+    })?;
+    if kind == FeedbackKind::TrueState {
+        return Ok(Some(Micro {
+            samples_per_pass: n,
+            passes,
+            controller_us: per_sample(ctl_s),
+            observer_us: None,
+            controller_observer_us: per_sample(ctl_s),
+        }));
+    }
+    let h = 1.0 / s.simulation.sample_rate;
+    let probe = s.observer(kind)?.context("an observer")?;
+    let mut sensor = Sensor::new(s.simulation.sensor, s.model.gear_ratio);
+    let meas: Vec<Measurement> = (1..x.len())
+        .map(|k| sensor.measure(rec.samples[k].t, &x[k], probe.uses_velocities()))
+        .collect();
+    // A fresh observer holding the pre-impact estimate, through the impact map as in the loop.
+    let fresh = || -> Result<_> {
+        let mut o = s.observer(kind)?.context("an observer")?;
+        o.impact(&Vector2::zeros(), 0.0)
+            .map_err(|e| anyhow::anyhow!("observer impact: {}", e.cause))?;
+        Ok(o)
+    };
+    let (obs_s, _) = repeat(|| {
+        let mut o = fresh()?;
+        let t0 = Instant::now();
+        for k in 0..n {
+            black_box(o.update(&meas[k], &torque[k], h).is_ok());
+        }
+        Ok(t0.elapsed())
+    })?;
+    let (both_s, _) = repeat(|| {
+        let mut o = fresh()?;
+        let t0 = Instant::now();
+        for k in 0..n {
+            black_box(o.update(&meas[k], &torque[k], h).is_ok());
+            black_box(ctl.torque(&o.estimate()).ok());
+        }
+        Ok(t0.elapsed())
+    })?;
+    Ok(Some(Micro {
+        samples_per_pass: n,
+        passes,
+        controller_us: per_sample(ctl_s),
+        observer_us: Some(per_sample(obs_s)),
+        controller_observer_us: per_sample(both_s),
+    }))
+}
+
+fn case(sc: &Scenario, kind: FeedbackKind, steps: usize) -> Result<Case> {
+    let mut lp = sc
+        .closed_loop(kind)
+        .map_err(|e| crate::bad_input(format!("scenario `{}`: {e}", sc.name)))?;
+    let ctl = lp.controller.clone();
+    let x0 = sc.initial_true();
+    let mut hooks = Counter::default();
+    let t0 = Instant::now();
+    let summary = lp.run(&x0, steps, &mut hooks);
+    let wall = t0.elapsed().as_secs_f64();
+    let simulated = hooks.steps.last().map_or(0.0, |r| r.t_impact);
+    let micro = match hooks.steps.last() {
+        Some(last) => micro(sc, kind, last, &ctl)?,
+        None => None,
+    };
+    Ok(Case {
+        feedback: config::feedback_name(kind),
+        scenario: sc.name.clone(),
+        outcome: summary.outcome.name(),
+        steps_completed: summary.steps_completed,
+        wall_s: wall,
+        simulated_s: simulated,
+        real_time_factor: simulated / wall,
+        samples: hooks.samples,
+        loop_us_per_sample: wall / hooks.samples.max(1) as f64 * 1e6,
+        micro,
+    })
+}
+
+pub fn run(a: &BenchArgs) -> Result<()> {
+    if a.steps == 0 || a.steps > 10_000 {
+        return Err(crate::bad_input(format!(
+            "--steps {}: must be in 1..=10000",
+            a.steps
+        )));
+    }
+    let given = a.scenario.scenario.is_some() || a.scenario.config.is_some();
+    let given_sc = if given {
+        Some(config::load(&a.scenario)?)
+    } else {
+        None
+    };
+    let mut cases = Vec::new();
+    for kind in [
+        FeedbackKind::TrueState,
+        FeedbackKind::Smo,
+        FeedbackKind::StepByStep,
+    ] {
+        let sc = given_sc.clone().unwrap_or_else(|| default_scenario(kind));
+        cases.push(case(&sc, kind, a.steps)?);
+    }
+    let report = Report {
+        steps: a.steps,
+        sample_rate_hz: given_sc
+            .as_ref()
+            .map_or(Scenario::paper_smo().simulation.sample_rate, |s| {
+                s.simulation.sample_rate
+            }),
+        cases,
+    };
+    if a.json {
+        println!("{}", serde_json::to_string(&report)?);
+        return Ok(());
+    }
+    println!(
+        "closed loop, {} steps, {} Hz sampling, one thread",
+        report.steps, report.sample_rate_hz
+    );
+    println!(
+        "{:<13} {:<19} {:>8} {:>9} {:>9} {:>8} {:>8} {:>10} | {:>7} {:>7} {:>7}",
+        "feedback",
+        "scenario",
+        "outcome",
+        "wall s",
+        "sim s",
+        "x real",
+        "samples",
+        "us/sample",
+        "ctl us",
+        "obs us",
+        "c+o us"
+    );
+    for c in &report.cases {
+        let (ctl, obs, both) = match &c.micro {
+            Some(m) => (
+                format!("{:.3}", m.controller_us),
+                m.observer_us.map_or("-".into(), |v| format!("{v:.3}")),
+                format!("{:.3}", m.controller_observer_us),
+            ),
+            None => ("-".into(), "-".into(), "-".into()),
+        };
+        println!(
+            "{:<13} {:<19} {:>8} {:>9.4} {:>9.4} {:>8.1} {:>8} {:>10.3} | {:>7} {:>7} {:>7}",
+            c.feedback,
+            c.scenario,
+            c.outcome,
+            c.wall_s,
+            c.simulated_s,
+            c.real_time_factor,
+            c.samples,
+            c.loop_us_per_sample,
+            ctl,
+            obs,
+            both
+        );
+    }
+    println!(
+        "x real = simulated / wall time; us/sample = whole loop (plant integration included); \
+         ctl/obs/c+o = controller.torque, observer.update, both, per sample on a replayed step"
+    );
+    Ok(())
+}

@@ -1,0 +1,78 @@
+//! `biped reproduce`: every figure of the paper (and two extensions) with the data behind it,
+//! `claims.json`, `summary.json`, `report.html` and `REPORT.md`, from one command.
+
+use crate::cli::ReproduceArgs;
+use crate::figures::{self, FIGURES, data};
+use crate::output::write_json;
+use crate::report;
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use std::io::IsTerminal;
+use std::time::Instant;
+
+pub fn run(a: &ReproduceArgs) -> Result<()> {
+    let start = Instant::now();
+    let dir = &a.out;
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let settings = data::Settings::new(a.quick);
+    // Figures, the animation and the frame strip count as units too.
+    let units = settings.work_units() + FIGURES.len() as u64 + 2;
+    let bar = if std::io::stdout().is_terminal() {
+        let b = ProgressBar::new(units);
+        b.set_style(
+            ProgressStyle::with_template("{spinner} {msg:<22} [{bar:40}] {pos}/{len} {elapsed}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        );
+        b.enable_steady_tick(std::time::Duration::from_millis(200));
+        b
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_message("simulating");
+    let d = data::compute(settings, &bar)?;
+    bar.set_message("drawing figures");
+    let done: Vec<Result<()>> = FIGURES
+        .par_iter()
+        .map(|f| {
+            let r = (f.render)(&d, dir).with_context(|| format!("figure {}", f.id));
+            bar.inc(1);
+            r
+        })
+        .chain(
+            [
+                figures::animation as fn(&data::Data, &std::path::Path) -> Result<()>,
+                figures::frame_strip,
+            ]
+            .into_par_iter()
+            .map(|f| {
+                let r = f(&d, dir).context("animation");
+                bar.inc(1);
+                r
+            }),
+        )
+        .collect();
+    for r in done {
+        r?;
+    }
+    bar.set_message("writing the report");
+    let claims = report::claims::claims(&d);
+    write_json(&dir.join("claims.json"), &claims)?;
+    write_json(&dir.join("summary.json"), &report::summary(&d, &claims))?;
+    report::write(&d, dir, &claims)?;
+    bar.finish_and_clear();
+    let held = claims.iter().filter(|c| c.holds).count();
+    println!(
+        "reproduce ({}): {} figures, {held} of {} claims hold, in {:.1} s",
+        if a.quick { "quick" } else { "full" },
+        FIGURES.len(),
+        claims.len(),
+        start.elapsed().as_secs_f64()
+    );
+    for c in claims.iter().filter(|c| !c.holds) {
+        println!("  does not hold: {} — {}", c.claim, c.ours);
+    }
+    println!("open {}", dir.join("report.html").display());
+    Ok(())
+}
