@@ -21,9 +21,15 @@ fn paper_smo_toml() -> String {
         .unwrap()
 }
 
+/// `BIPED_FUZZ_SCALE=N` multiplies every case count, for long local fuzzing runs (CI runs the
+/// default counts, a few seconds).
 fn config(cases: u32) -> Config {
+    let scale: u32 = std::env::var("BIPED_FUZZ_SCALE")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1);
     Config {
-        cases,
+        cases: cases.saturating_mul(scale.max(1)),
         // Keep failures in the test's output, not in files beside the sources.
         failure_persistence: None,
         ..Config::default()
