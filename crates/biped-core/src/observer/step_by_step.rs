@@ -22,7 +22,8 @@
 
 use super::observability::{self, ObservabilityMap};
 use super::twisting::{
-    Discretization, GainError, implicit_sign, positive, predict, twisting_gain, twisting_pair,
+    Discretization, GainError, impact_estimate, implicit_sign, positive, predict, twisting_gain,
+    twisting_pair,
 };
 use super::{Measurement, ObserverDiagnostics, ObserverFault, StateObserver};
 use crate::model::{BipedModel, StateVector};
@@ -459,11 +460,8 @@ impl StateObserver for StepByStepObserver {
     }
 
     fn impact(&mut self, torque: &Vector2<f64>, dt: f64) -> Result<StateVector, ObserverFault> {
-        let pred = predict(&self.model, &self.x_hat, torque, dt);
-        let r = self.model.impact(&pred).ok_or_else(|| ObserverFault {
-            cause: "impact map singular at the estimate".into(),
-        })?;
-        self.x_hat = r.x_plus;
+        let (pred, plus) = impact_estimate(&self.model, &self.x_hat, torque, dt)?;
+        self.x_hat = plus;
         // Back to indices {3,3} for the new step; the activation latches are kept (the errors
         // have converged), the equivalent injections restart from zero.
         let keep = [self.chains[0].active, self.chains[1].active];

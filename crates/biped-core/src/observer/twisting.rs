@@ -184,6 +184,21 @@ pub(crate) fn predict(
     x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0)
 }
 
+/// Eq. (25): the estimate predicted over the `dt` since the last sample to the sensed contact,
+/// then through the impact map. Returns `(x̂⁻, x̂⁺)`.
+pub(crate) fn impact_estimate(
+    model: &BipedModel,
+    x_hat: &StateVector,
+    torque: &Vector2<f64>,
+    dt: f64,
+) -> Result<(StateVector, StateVector), ObserverFault> {
+    let pred = predict(model, x_hat, torque, dt);
+    let r = model.impact(&pred).ok_or_else(|| ObserverFault {
+        cause: "impact map singular at the estimate".into(),
+    })?;
+    Ok((pred, r.x_plus))
+}
+
 /// Observer 1.
 #[derive(Clone, Debug)]
 pub struct TwistingObserver {
@@ -354,11 +369,8 @@ impl StateObserver for TwistingObserver {
     }
 
     fn impact(&mut self, torque: &Vector2<f64>, dt: f64) -> Result<StateVector, ObserverFault> {
-        let pred = predict(&self.model, &self.x_hat, torque, dt);
-        let r = self.model.impact(&pred).ok_or_else(|| ObserverFault {
-            cause: "impact map singular at the estimate".into(),
-        })?;
-        self.x_hat = r.x_plus;
+        let (pred, plus) = impact_estimate(&self.model, &self.x_hat, torque, dt)?;
+        self.x_hat = plus;
         self.prev_err = Vector2::zeros();
         self.last = None;
         Ok(pred)
