@@ -172,3 +172,18 @@ fn implicit_discretization_removes_numerical_chattering() {
     assert!(errs[0] > 1e-5, "explicit chatter {}", errs[0]);
     assert!(errs[1] < 1e-6, "implicit residual {}", errs[1]);
 }
+
+/// Regression: a second `run` on the same loop used to start the observer from the first run's
+/// final estimate and apply the impact map to it again (it left the domain at t = 0.17 s).
+#[test]
+fn regression_a_closed_loop_runs_twice_with_the_same_result() {
+    for c in cases() {
+        let mut lp = c.scenario.closed_loop(c.kind).unwrap();
+        let mut first = Recorder::new(0);
+        let mut second = Recorder::new(0);
+        let a = lp.run(&c.scenario.initial_true(), 2, &mut first);
+        let b = lp.run(&c.scenario.initial_true(), 2, &mut second);
+        assert_eq!(a, b, "{}", c.name);
+        assert_eq!(first.steps, second.steps, "{}", c.name);
+    }
+}

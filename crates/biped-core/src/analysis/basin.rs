@@ -112,27 +112,40 @@ pub fn cycle_thetadot1(sc: &Scenario) -> Result<Option<f64>, ScenarioError> {
     Ok(LimitCycle::detect(&rec.steps, 1e-8).map(|c| c.thetadot1_minus))
 }
 
-/// Evaluates one grid point.
-pub fn basin_point(
+/// Walks one grid point and returns its outcome and the `θ̇1⁻` of each step.
+fn walk_point(
     sc: &Scenario,
     kind: FeedbackKind,
     grid: &BasinGrid,
-    cycle: f64,
     index: usize,
-) -> Result<BasinPoint, ScenarioError> {
+) -> Result<(Outcome, Vec<f64>), ScenarioError> {
     let (psi, dpsi, theta) = grid.point(sc.gait.psi_d, index);
     let errors = (psi - sc.gait.psi_d, dpsi);
     let (outcome, steps) = run_from_manifold(sc, kind, theta, errors, grid.max_steps)?;
+    Ok((outcome, steps.iter().map(|r| r.thetadot1_minus).collect()))
+}
+
+/// Marks a walked point: converged if the run walked and `θ̇1⁻` stayed within the tolerance of
+/// the cycle from some step on.
+fn classify(
+    grid: &BasinGrid,
+    psi_d: f64,
+    cycle: f64,
+    index: usize,
+    outcome: &Outcome,
+    td: &[f64],
+) -> BasinPoint {
+    let (psi, dpsi, theta) = grid.point(psi_d, index);
     let mut since = None;
-    for r in &steps {
-        if (r.thetadot1_minus - cycle).abs() < grid.tolerance {
-            since.get_or_insert(r.index);
+    for (k, v) in td.iter().enumerate() {
+        if (v - cycle).abs() < grid.tolerance {
+            since.get_or_insert(k + 1);
         } else {
             since = None;
         }
     }
-    let converged = outcome == Outcome::Walking && since.is_some();
-    Ok(BasinPoint {
+    let converged = *outcome == Outcome::Walking && since.is_some();
+    BasinPoint {
         index,
         psi,
         dpsi,
@@ -140,7 +153,19 @@ pub fn basin_point(
         converged,
         steps: if converged { since } else { None },
         outcome: outcome.name().to_string(),
-    })
+    }
+}
+
+/// Evaluates one grid point against the cycle `θ̇1* = cycle`.
+pub fn basin_point(
+    sc: &Scenario,
+    kind: FeedbackKind,
+    grid: &BasinGrid,
+    cycle: f64,
+    index: usize,
+) -> Result<BasinPoint, ScenarioError> {
+    let (outcome, td) = walk_point(sc, kind, grid, index)?;
+    Ok(classify(grid, sc.gait.psi_d, cycle, index, &outcome, &td))
 }
 
 /// Evaluates the indices `range` of the grid in parallel, calling `progress` after each point.
@@ -152,14 +177,25 @@ pub fn basin(
     progress: &(dyn Fn() + Sync),
 ) -> Result<(f64, Vec<BasinPoint>), ScenarioError> {
     sc.validate()?;
-    let cycle = cycle_thetadot1(sc)?.unwrap_or(f64::NAN);
+    // The cycle's θ̇1* is only needed to classify the points: find it while the points walk.
+    let (cycle, walked) = rayon::join(
+        || cycle_thetadot1(sc),
+        || {
+            range
+                .clone()
+                .into_par_iter()
+                .map(|i| {
+                    let w = walk_point(sc, kind, grid, i);
+                    progress();
+                    w
+                })
+                .collect::<Result<Vec<_>, _>>()
+        },
+    );
+    let cycle = cycle?.unwrap_or(f64::NAN);
     let pts = range
-        .into_par_iter()
-        .map(|i| {
-            let p = basin_point(sc, kind, grid, cycle, i);
-            progress();
-            p
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+        .zip(walked?)
+        .map(|(i, (o, td))| classify(grid, sc.gait.psi_d, cycle, i, &o, &td))
+        .collect();
     Ok((cycle, pts))
 }

@@ -200,8 +200,8 @@ impl DecouplingController {
         let qd = Vector3::new(x[0], x[1], x[2]);
         let q = Vector3::new(x[3], x[4], x[5]);
         let h0 = &self.h0;
-        let d = self.model.mass_matrix(&q);
-        let rhs = -self.model.coriolis_vector(&q, &qd) - self.model.gravity(&q);
+        let (d, cq, g) = self.model.terms(&q, &qd);
+        let rhs = -cq - g;
         let b = BipedModel::input_matrix();
         let mut rhs4 = nalgebra::Matrix3::zeros();
         for i in 0..3 {

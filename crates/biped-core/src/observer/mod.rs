@@ -81,6 +81,9 @@ pub trait StateObserver: Send {
     fn impact(&mut self, torque: &Vector2<f64>, dt: f64) -> Result<StateVector, ObserverFault>;
     /// Diagnostics at the last sample.
     fn diagnostics(&self) -> ObserverDiagnostics;
+    /// Returns to the state the observer was built in (its initial estimate, no memory), so a
+    /// closed loop can be run again.
+    fn reset(&mut self);
 }
 
 pub mod observability;

@@ -312,6 +312,8 @@ pub struct StepByStepObserver {
     /// Settings.
     pub params: StepByStepParams,
     x_hat: StateVector,
+    /// The initial estimate, for [`StateObserver::reset`].
+    x_hat0: StateVector,
     /// `true` while in indices {4,2}.
     switched: bool,
     chains: [Chain; 2],
@@ -331,6 +333,7 @@ impl StepByStepObserver {
             model,
             params,
             x_hat: x_hat0,
+            x_hat0,
             switched: false,
             chains: [Chain::new(3), Chain::new(3)],
             last: None,
@@ -479,5 +482,10 @@ impl StateObserver for StepByStepObserver {
 
     fn diagnostics(&self) -> ObserverDiagnostics {
         self.diag
+    }
+
+    fn reset(&mut self) {
+        *self = Self::new(self.model.clone(), self.params, self.x_hat0)
+            .expect("the gains were validated when the observer was built");
     }
 }

@@ -206,6 +206,8 @@ pub struct TwistingObserver {
     /// Gains.
     pub params: TwistingParams,
     x_hat: StateVector,
+    /// The initial estimate, for [`StateObserver::reset`].
+    x_hat0: StateVector,
     /// Last measured-coordinate errors `[e1, e3]` (for the sign of `ė` in the twisting gain).
     prev_err: Vector2<f64>,
     /// Last measurement (the explicit scheme corrects with it).
@@ -226,6 +228,7 @@ impl TwistingObserver {
             model,
             params,
             x_hat: x_hat0,
+            x_hat0,
             prev_err: Vector2::zeros(),
             last: None,
             diag: ObserverDiagnostics {
@@ -378,5 +381,10 @@ impl StateObserver for TwistingObserver {
 
     fn diagnostics(&self) -> ObserverDiagnostics {
         self.diag
+    }
+
+    fn reset(&mut self) {
+        *self = Self::new(self.model.clone(), self.params, self.x_hat0)
+            .expect("the gains were validated when the observer was built");
     }
 }

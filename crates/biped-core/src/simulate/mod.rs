@@ -288,6 +288,10 @@ pub struct Sample {
 
 /// Receives the run's data as it is produced; the default keeps nothing.
 pub trait SimHooks {
+    /// Whether [`SimHooks::sample`] wants to be called (building a `Sample` costs a little).
+    fn wants_samples(&self) -> bool {
+        true
+    }
     /// Called at each sample (after the controller ran).
     fn sample(&mut self, _s: &Sample) {}
     /// Called at each impact.
@@ -296,7 +300,11 @@ pub trait SimHooks {
 
 /// Hooks that keep nothing.
 pub struct NoHooks;
-impl SimHooks for NoHooks {}
+impl SimHooks for NoHooks {
+    fn wants_samples(&self) -> bool {
+        false
+    }
+}
 
 /// Hooks that keep every step and every `every`-th sample.
 #[derive(Default)]
@@ -321,6 +329,9 @@ impl Recorder {
 }
 
 impl SimHooks for Recorder {
+    fn wants_samples(&self) -> bool {
+        self.every > 0
+    }
     fn sample(&mut self, s: &Sample) {
         if self.every > 0 && self.count.is_multiple_of(self.every) {
             self.samples.push(*s);
@@ -421,12 +432,14 @@ impl ClosedLoop {
         self.model.flow(x, &tau)
     }
 
-    fn fall_check(&self, x: &StateVector, t: f64) -> Option<Outcome> {
-        let q = Vector3::new(x[3], x[4], x[5]);
-        if q.iter().any(|v| v.abs() >= std::f64::consts::PI) {
+    /// Checks for a fall at `x`; `k` are its kinematics (shared with the foot-height record).
+    fn fall_check(&self, x: &StateVector, k: &crate::model::Kinematics, t: f64) -> Option<Outcome> {
+        if [x[3], x[4], x[5]]
+            .iter()
+            .any(|v| v.abs() >= std::f64::consts::PI)
+        {
             return Some(Outcome::LeftDomain { t });
         }
-        let k = self.model.kinematics(&q);
         if k.hip[1] < 0.5 * self.model.params.l1 {
             return Some(Outcome::Fell {
                 t,
@@ -482,11 +495,9 @@ impl ClosedLoop {
                     return Integration::Impact { t: ti, x_minus: xm };
                 }
             }
-            *min_foot = min_foot.min(
-                self.model
-                    .swing_foot_height(&Vector3::new(x1[3], x1[4], x1[5])),
-            );
-            if let Some(o) = self.fall_check(&x1, ds.t1()) {
+            let kin = self.model.kinematics(&Vector3::new(x1[3], x1[4], x1[5]));
+            *min_foot = min_foot.min(kin.swing_foot[1]);
+            if let Some(o) = self.fall_check(&x1, &kin, ds.t1()) {
                 return Integration::Failed(o);
             }
             t = ds.t1();
@@ -525,6 +536,10 @@ impl ClosedLoop {
             }
         };
         let mut torque = Vector2::zeros();
+        // A run starts from the observer's initial estimate, whatever an earlier run left.
+        if let Feedback::Observer(o) = &mut self.feedback {
+            o.reset();
+        }
         if let Feedback::Observer(o) = &mut self.feedback
             && let Err(e) = o.impact(&torque, 0.0)
         {
@@ -609,17 +624,19 @@ impl ClosedLoop {
                 );
                 let v_true = self.controller.output(&x);
                 ctl_since.update(v_true.amax() < self.config.output_tolerance, tl);
-                let qv = Vector3::new(x[3], x[4], x[5]);
-                hooks.sample(&Sample {
-                    t,
-                    step: index,
-                    x: State::from_vector(&x).to_paper(),
-                    x_hat: State::from_vector(&xhat).to_paper(),
-                    torque: [torque[0], torque[1]],
-                    v: [v_true[0], v_true[1]],
-                    det: diag.det,
-                    swing_foot_height: self.model.swing_foot_height(&qv),
-                });
+                if hooks.wants_samples() {
+                    let qv = Vector3::new(x[3], x[4], x[5]);
+                    hooks.sample(&Sample {
+                        t,
+                        step: index,
+                        x: State::from_vector(&x).to_paper(),
+                        x_hat: State::from_vector(&xhat).to_paper(),
+                        torque: [torque[0], torque[1]],
+                        v: [v_true[0], v_true[1]],
+                        det: diag.det,
+                        swing_foot_height: self.model.swing_foot_height(&qv),
+                    });
+                }
                 // Hold the torque over one period.
                 t_sample = t;
                 let t_next = t_start + (k + 1) as f64 * h;
