@@ -501,24 +501,14 @@ where
             .legend(|(x, y)| TriangleMarker::new((x + 10, y), 6, style::fill(style::ERROR)));
         }
     }
-    c.draw_series(std::iter::once(PathElement::new(
-        [(0.0, 0.0)],
-        style::thin(LEG_A),
-    )))?
-    .label("leg A")
-    .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], LEG_A.stroke_width(3)));
-    c.draw_series(std::iter::once(PathElement::new(
-        [(0.0, 0.0)],
-        style::thin(LEG_B),
-    )))?
-    .label("leg B")
-    .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], LEG_B.stroke_width(3)));
-    c.draw_series(std::iter::once(PathElement::new(
-        [(0.0, 0.0)],
-        style::thin(TORSO),
-    )))?
-    .label("torso")
-    .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], TORSO.stroke_width(3)));
+    for (colour, label) in [(LEG_A, "leg A"), (LEG_B, "leg B"), (TORSO, "torso")] {
+        c.draw_series(std::iter::once(PathElement::new(
+            [(0.0, 0.0)],
+            style::thin(colour),
+        )))?
+        .label(label)
+        .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(3)));
+    }
     legend!(c, plotters::chart::SeriesLabelPosition::UpperRight);
     Ok(())
 }
