@@ -6,7 +6,7 @@ mod inspect;
 mod observability;
 mod poincare;
 mod reproduce;
-mod simulate;
+pub(crate) mod simulate;
 
 use crate::cli::{Cli, Command};
 use anyhow::Result;

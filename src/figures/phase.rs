@@ -2,6 +2,7 @@
 
 use super::data::{Data, Run};
 use super::style::{self, render};
+use crate::commands::simulate::{TRAJECTORY_HEADER, trajectory_row};
 use crate::output::write_csv;
 use crate::{legend, mesh};
 use anyhow::Result;
@@ -89,28 +90,9 @@ where
 fn phase_figure(dir: &Path, stem: &str, title: &str, run: &Run) -> Result<()> {
     write_csv(
         &dir.join(format!("{stem}.csv")),
-        &[
-            "t",
-            "step",
-            "ddelta1",
-            "ddelta2",
-            "dpsi",
-            "delta1",
-            "delta2",
-            "psi",
-            "ddelta1_hat",
-            "ddelta2_hat",
-            "dpsi_hat",
-            "delta1_hat",
-            "delta2_hat",
-            "psi_hat",
-        ],
-        run.samples.iter().map(|s| {
-            let mut r = vec![s.t, s.step as f64];
-            r.extend_from_slice(&s.x);
-            r.extend_from_slice(&s.x_hat);
-            r
-        }),
+        // The first 14 columns of trajectory.csv: time, step, true state, estimate.
+        &TRAJECTORY_HEADER[..14],
+        run.samples.iter().map(|s| trajectory_row(s)[..14].to_vec()),
     )?;
     render(
         dir,
