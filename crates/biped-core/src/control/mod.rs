@@ -8,6 +8,7 @@
 
 use crate::ad::{Scalar, solve_vec};
 use crate::impact::Gait;
+use crate::model::trig::TrigCache;
 use crate::model::{BipedModel, StateVector};
 use nalgebra::{Matrix2, SVector, Vector2, Vector3};
 use num_dual::{Derivative, Dual, DualSVec64};
@@ -126,8 +127,16 @@ pub fn upsilon(v: f64, s: f64, alpha: f64) -> f64 {
     if s == 0.0 && v == 0.0 {
         return 0.0;
     }
-    let vartheta = v + sig(s, 2.0 - alpha) / (2.0 - alpha);
-    -sig(vartheta, alpha / (2.0 - alpha)) - sig(s, alpha)
+    // |s|^(2-α) = |s| t and |s|^α = |s| / t with t = |s|^(1-α): one `powf` instead of two.
+    let (sig_2ma, sig_a) = if s == 0.0 {
+        (0.0, 0.0)
+    } else {
+        let a = s.abs();
+        let t = a.powf(1.0 - alpha);
+        (s.signum() * (a * t), s.signum() * (a / t))
+    };
+    let vartheta = v + sig_2ma / (2.0 - alpha);
+    -sig(vartheta, alpha / (2.0 - alpha)) - sig_a
 }
 
 /// The decoupling controller with finite-time feedback and saturation (eqs. 8-10).
@@ -197,10 +206,18 @@ impl DecouplingController {
         &self,
         x: &StateVector,
     ) -> (Vector2<f64>, Vector2<f64>, Vector2<f64>, Matrix2<f64>) {
+        self.lie_derivatives_cached(x, &mut TrigCache::new())
+    }
+
+    /// [`Self::lie_derivatives`] with the angles' `sin_cos` from `trig`.
+    pub fn lie_derivatives_cached(
+        &self,
+        x: &StateVector,
+        trig: &mut TrigCache,
+    ) -> (Vector2<f64>, Vector2<f64>, Vector2<f64>, Matrix2<f64>) {
         let qd = Vector3::new(x[0], x[1], x[2]);
-        let q = Vector3::new(x[3], x[4], x[5]);
         let h0 = &self.h0;
-        let (d, cq, g) = self.model.terms(&q, &qd);
+        let (d, cq, g) = self.model.terms_cached(x, trig);
         let rhs = -cq - g;
         let b = BipedModel::input_matrix();
         let mut rhs4 = nalgebra::Matrix3::zeros();
@@ -209,7 +226,8 @@ impl DecouplingController {
             rhs4[(i, 1)] = b[(i, 0)];
             rhs4[(i, 2)] = b[(i, 1)];
         }
-        let sol = crate::ad::solve::<f64, 3, 3>(&d, &rhs4)
+        let sol = crate::ad::spd3_inverse(&d)
+            .map(|dinv| dinv * rhs4)
             .unwrap_or_else(|| nalgebra::Matrix3::repeat(f64::NAN));
         let qdd = sol.column(0);
         let dinv_b = sol.fixed_view::<3, 2>(0, 1);
@@ -262,10 +280,20 @@ impl DecouplingController {
 
     /// Torques for the (estimated) state `x`: eq. (8) then saturation at `±U`.
     pub fn torque(&self, x: &StateVector) -> Result<ControlOutput, ControlError> {
+        self.torque_cached(x, &mut TrigCache::new())
+    }
+
+    /// [`Self::torque`] with the angles' `sin_cos` from `trig` (the closed loop keeps one cache
+    /// for the controller across samples: the estimate moves little between them).
+    pub fn torque_cached(
+        &self,
+        x: &StateVector,
+        trig: &mut TrigCache,
+    ) -> Result<ControlOutput, ControlError> {
         if !x.iter().all(|v| v.is_finite()) {
             return Err(ControlError::NonFinite);
         }
-        let (v, vdot, lf2h, a) = self.lie_derivatives(x);
+        let (v, vdot, lf2h, a) = self.lie_derivatives_cached(x, trig);
         let w = self.feedback(&v, &vdot);
         let det = a.determinant();
         if !det.is_finite() || det.abs() < 1e-12 {
@@ -334,6 +362,24 @@ mod tests {
             assert!((a.1 - b.1).norm() < 1e-12);
             assert!((a.2 - b.2).norm() < 1e-10, "{} vs {}", a.2, b.2);
             assert!((a.3 - b.3).norm() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn upsilon_matches_its_definition_with_three_powers() {
+        // Equal up to rounding, amplified where `ϑ = v + …` cancels (hence 1e-12, not 1e-15).
+        let direct = |v: f64, s: f64, a: f64| {
+            -sig(v + sig(s, 2.0 - a) / (2.0 - a), a / (2.0 - a)) - sig(s, a)
+        };
+        for &a in &[0.5, 0.9, 0.99] {
+            for i in -20..=20 {
+                for j in -20..=20 {
+                    let v = 0.37 * i as f64 * 10f64.powi(i % 5 - 3);
+                    let s = -0.23 * j as f64 * 10f64.powi(j % 7 - 4);
+                    let (x, y) = (upsilon(v, s, a), direct(v, s, a));
+                    assert!((x - y).abs() <= 1e-12 * y.abs(), "{v} {s} {a}: {x} {y}");
+                }
+            }
         }
     }
 

@@ -3,8 +3,8 @@
 //! the comparison with the paper's appendix, and `docs/derivation/` for the symbolic check.
 
 use super::{BipedParams, ModelError, StateVector};
-use crate::ad::{Scalar, solve_vec};
-use nalgebra::{Matrix3, SMatrix, Vector2, Vector3};
+use crate::ad::{Scalar, spd3_inverse};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector2, Vector3};
 
 /// The biped model: parameters plus the constant combinations that appear in `D` and `G`.
 ///
@@ -193,6 +193,26 @@ impl BipedModel {
         let (s1, c1) = q[0].sin_cos();
         let (s2, c2) = q[1].sin_cos();
         let (sp, cp) = q[2].sin_cos();
+        self.terms_trig([s1, s2, sp], [c1, c2, cp], qd)
+    }
+
+    /// [`Self::terms`] at the state `x` with the angles' `sin_cos` from `trig`.
+    pub fn terms_cached(
+        &self,
+        x: &StateVector,
+        trig: &mut super::trig::TrigCache,
+    ) -> (Matrix3<f64>, Vector3<f64>, Vector3<f64>) {
+        let t = trig.get(&[x[3], x[4], x[5]]);
+        self.terms_trig(t.s, t.c, &Vector3::new(x[0], x[1], x[2]))
+    }
+
+    /// [`Self::terms`] from `sin` and `cos` of `[δ1, δ2, ψ]`.
+    fn terms_trig<T: Scalar>(
+        &self,
+        [s1, s2, sp]: [T; 3],
+        [c1, c2, cp]: [T; 3],
+        qd: &Vector3<T>,
+    ) -> (Matrix3<T>, Vector3<T>, Vector3<T>) {
         let s12 = s1 * c2 - c1 * s2;
         let c12 = c1 * c2 + s1 * s2;
         let d = self.mass_matrix_trig(c12, c1);
@@ -208,7 +228,7 @@ impl BipedModel {
     }
 
     /// Joint accelerations `q̈ = D⁻¹ (B τ - C q̇ - G)` for generalised torques `tau` acting on
-    /// `[δ1, δ2, ψ]` (`tau = B Γ`, plus any friction). `None` if `D` is singular (never for valid
+    /// `[δ1, δ2, ψ]` (`tau = B Γ`, plus any friction). `None` if `D` is not positive definite (never for valid
     /// parameters).
     pub fn acceleration<T: Scalar>(
         &self,
@@ -217,12 +237,27 @@ impl BipedModel {
         tau: &Vector3<T>,
     ) -> Option<Vector3<T>> {
         let (d, cq, g) = self.terms(q, qd);
-        solve_vec(&d, &(tau - cq - g))
+        Some(spd3_inverse(&d)? * (tau - cq - g))
     }
 
     /// The drift `f(x)` of eq. (3): `[D⁻¹(-C q̇ - G); q̇]`.
     pub fn drift<T: Scalar>(&self, x: &StateVector<T>) -> StateVector<T> {
         self.flow(x, &Vector3::zeros())
+    }
+
+    /// [`Self::flow`] with the angles' `sin_cos` taken from `trig` (the integrators' hot path:
+    /// the stages of one step reuse one anchor, see [`super::trig`]).
+    pub fn flow_cached(
+        &self,
+        x: &StateVector,
+        tau: &Vector3<f64>,
+        trig: &mut super::trig::TrigCache,
+    ) -> StateVector {
+        let (d, cq, g) = self.terms_cached(x, trig);
+        let qdd = spd3_inverse(&d)
+            .map(|dinv| dinv * (tau - cq - g))
+            .unwrap_or_else(|| Vector3::repeat(f64::NAN));
+        StateVector::from_column_slice(&[qdd[0], qdd[1], qdd[2], x[0], x[1], x[2]])
     }
 
     /// The vector field `f(x) + g(x) Γ` with generalised torques `tau = [Γ1, Γ2, 0]` (plus
@@ -236,30 +271,76 @@ impl BipedModel {
         StateVector::from_column_slice(&[qdd[0], qdd[1], qdd[2], qd[0], qd[1], qd[2]])
     }
 
-    /// The drift `f(x)` and its exact Jacobian `∂f/∂x` (6×6). Only the right-hand side
-    /// `r = -C q̇ - G` goes through dual numbers; then `∂q̈/∂x_j = D⁻¹ (∂r/∂x_j - ∂D/∂x_j q̈)`
-    /// with the closed-form `∂D/∂δi` (checked against automatic differentiation in the tests).
-    /// About four times cheaper than pushing `DualSVec64<6>` through the whole solve.
-    pub fn drift_jacobian(&self, x: &StateVector) -> Option<(StateVector, SMatrix<f64, 6, 6>)> {
-        use num_dual::{Derivative, DualSVec64};
-        type D6 = DualSVec64<6>;
-        let qd = Vector3::new(
-            D6::from_re(x[0]).derivative(0),
-            D6::from_re(x[1]).derivative(1),
-            D6::from_re(x[2]).derivative(2),
-        );
-        let q = Vector3::new(
-            D6::from_re(x[3]).derivative(3),
-            D6::from_re(x[4]).derivative(4),
-            D6::from_re(x[5]).derivative(5),
-        );
-        let r = -self.coriolis_vector(&q, &qd) - self.gravity(&q);
-        let qf = Vector3::new(x[3], x[4], x[5]);
-        let d = self.mass_matrix(&qf);
+    /// The drift `f(x)` and its exact Jacobian `∂f/∂x` (6×6), over any scalar (`f64` for the
+    /// observers' maps; a dual number `x + ε v` for a directional derivative of the Jacobian,
+    /// which gives Φ42's exact Jacobian in [`crate::observer::observability`]).
+    ///
+    /// Only the right-hand side `r = -C q̇ - G` goes through dual numbers; then
+    /// `∂q̈/∂x_j = D⁻¹ (∂r/∂x_j - ∂D/∂x_j q̈)` with the closed-form `∂D/∂δi` (checked against
+    /// automatic differentiation in the tests). The three `sin_cos` are taken once on `T` and
+    /// lifted into the dual numbers by the chain rule (`d sin a = cos a da`), so no
+    /// trigonometric function is evaluated on a dual vector. About four times cheaper than
+    /// pushing `DualSVec64<6>` through the whole solve.
+    pub fn drift_jacobian<T: Scalar>(
+        &self,
+        x: &StateVector<T>,
+    ) -> Option<(StateVector<T>, SMatrix<T, 6, 6>)> {
+        let (s1, c1) = x[3].sin_cos();
+        let (s2, c2) = x[4].sin_cos();
+        let (sp, cp) = x[5].sin_cos();
+        self.drift_jacobian_trig(x, [s1, s2, sp], [c1, c2, cp])
+    }
+
+    /// [`Self::drift_jacobian`] with the angles' `sin_cos` from `trig` (the observers' hot path).
+    pub fn drift_jacobian_cached(
+        &self,
+        x: &StateVector,
+        trig: &mut super::trig::TrigCache,
+    ) -> Option<(StateVector, SMatrix<f64, 6, 6>)> {
+        let t = trig.get(&[x[3], x[4], x[5]]);
+        self.drift_jacobian_trig(x, t.s, t.c)
+    }
+
+    fn drift_jacobian_trig<T: Scalar>(
+        &self,
+        x: &StateVector<T>,
+        [s1, s2, sp]: [T; 3],
+        [c1, c2, cp]: [T; 3],
+    ) -> Option<(StateVector<T>, SMatrix<T, 6, 6>)> {
+        use num_dual::{Derivative, DualSVec};
+        type D6<T> = DualSVec<T, 6>;
+        let var = |i: usize| D6::<T>::from_re(x[i]).derivative(i);
+        let qd = Vector3::new(var(0), var(1), var(2));
+        let s12 = s1 * c2 - c1 * s2;
+        let c12 = c1 * c2 + s1 * s2;
+        // A function of the angles with value `v` and partial derivatives `d` with respect to
+        // (δ1, δ2, ψ), as a dual vector.
+        let lift = |v: T, d: [T; 3]| {
+            let mut g = SVector::<T, 6>::zeros();
+            g[3] = d[0];
+            g[4] = d[1];
+            g[5] = d[2];
+            D6::<T>::new(v, Derivative::some(g))
+        };
+        let z = T::zero();
+        let s12d = lift(s12, [c12, -c12, z]);
+        let s1d = lift(s1, [c1, z, z]);
+        // sin(ψ + δ1), sin(ψ + δ2) and sin ψ for the gravity vector.
+        let sp1 = sp * c1 + cp * s1;
+        let cp1 = cp * c1 - sp * s1;
+        let sp2 = sp * c2 + cp * s2;
+        let cp2 = cp * c2 - sp * s2;
+        let g1 = lift(sp1, [cp1, z, cp1]) * self.ga;
+        let g2 = -lift(sp2, [z, cp2, cp2]) * self.gb;
+        let g3 = lift(sp, [z, z, cp]) * self.gc;
+        let grav = Vector3::new(g1, g2, g1 + g2 - g3);
+        let r = -self.coriolis_vector_trig(s12d, s1d, &qd) - grav;
+        let d = self.mass_matrix_trig(c12, c1);
         let r0 = r.map(|v| v.re);
-        let qdd = solve_vec(&d, &r0)?;
-        let [d1, d2] = self.mass_matrix_partials(&qf);
-        let mut rhs = SMatrix::<f64, 3, 6>::zeros();
+        let dinv = spd3_inverse(&d)?;
+        let qdd = dinv * r0;
+        let [d1, d2] = self.mass_matrix_partials_trig(s12, s1);
+        let mut rhs = SMatrix::<T, 3, 6>::zeros();
         for i in 0..3 {
             if let Derivative(Some(g)) = &r[i].eps {
                 for j in 0..6 {
@@ -273,13 +354,13 @@ impl BipedModel {
             rhs[(i, 3)] -= c3[i];
             rhs[(i, 4)] -= c4[i];
         }
-        let dq = crate::ad::solve::<f64, 3, 6>(&d, &rhs)?;
+        let dq = dinv * rhs;
         let mut f = StateVector::zeros();
-        let mut jac = SMatrix::<f64, 6, 6>::zeros();
+        let mut jac = SMatrix::<T, 6, 6>::zeros();
         for i in 0..3 {
             f[i] = qdd[i];
             f[3 + i] = x[i];
-            jac[(3 + i, i)] = 1.0;
+            jac[(3 + i, i)] = T::one();
             for j in 0..6 {
                 jac[(i, j)] = dq[(i, j)];
             }
@@ -290,14 +371,12 @@ impl BipedModel {
     /// The input vector fields `g(x)` (6×2): `[D⁻¹ B; 0]`.
     pub fn input_fields<T: Scalar>(&self, x: &StateVector<T>) -> SMatrix<T, 6, 2> {
         let q = Vector3::new(x[3], x[4], x[5]);
-        let d = self.mass_matrix(&q);
+        let dinv =
+            spd3_inverse(&self.mass_matrix(&q)).unwrap_or_else(|| Matrix3::repeat(T::c(f64::NAN)));
         let mut g = SMatrix::<T, 6, 2>::zeros();
         for j in 0..2 {
-            let mut e = Vector3::zeros();
-            e[j] = T::one();
-            let col = solve_vec(&d, &e).unwrap_or_else(|| Vector3::repeat(T::c(f64::NAN)));
             for i in 0..3 {
-                g[(i, j)] = col[i];
+                g[(i, j)] = dinv[(i, j)];
             }
         }
         g
@@ -305,12 +384,33 @@ impl BipedModel {
 
     /// Positions of the hip, the swing foot and the centres of mass.
     pub fn kinematics<T: Scalar>(&self, q: &Vector3<T>) -> Kinematics<T> {
+        self.kinematics_units(unit(q[2] + q[0]), unit(q[2] + q[1]), unit(q[2]))
+    }
+
+    /// [`Self::kinematics`] with the angles' `sin_cos` from `trig` (one per integrator step in the
+    /// closed loop).
+    pub fn kinematics_cached(
+        &self,
+        q: &Vector3<f64>,
+        trig: &mut super::trig::TrigCache,
+    ) -> Kinematics<f64> {
+        let t = trig.get(&[q[0], q[1], q[2]]);
+        let [s1, s2, sp] = t.s;
+        let [c1, c2, cp] = t.c;
+        // unit(a) = (-sin a, cos a) for a = ψ + δ1, ψ + δ2, ψ by the addition formulas.
+        let u1 = Vector2::new(-(sp * c1 + cp * s1), cp * c1 - sp * s1);
+        let u2 = Vector2::new(-(sp * c2 + cp * s2), cp * c2 - sp * s2);
+        self.kinematics_units(u1, u2, Vector2::new(-sp, cp))
+    }
+
+    /// Positions from the unit vectors of the stance leg, the swing leg and the torso.
+    fn kinematics_units<T: Scalar>(
+        &self,
+        u1: Vector2<T>,
+        u2: Vector2<T>,
+        u3: Vector2<T>,
+    ) -> Kinematics<T> {
         let p = &self.params;
-        let phi1 = q[2] + q[0];
-        let phi2 = q[2] + q[1];
-        let u1 = unit(phi1);
-        let u2 = unit(phi2);
-        let u3 = unit(q[2]);
         let hip = -u1 * T::c(p.l1);
         Kinematics {
             hip,

@@ -9,6 +9,7 @@
 
 pub(crate) mod dynamics;
 mod params;
+pub mod trig;
 
 pub use dynamics::{BipedModel, Kinematics};
 pub use params::{BipedParams, ModelError};

@@ -26,6 +26,7 @@ use super::twisting::{
     twisting_pair,
 };
 use super::{Measurement, ObserverDiagnostics, ObserverFault, StateObserver};
+use crate::model::trig::TrigCache;
 use crate::model::{BipedModel, StateVector};
 use nalgebra::{SVector, Vector2};
 use serde::{Deserialize, Serialize};
@@ -319,6 +320,8 @@ pub struct StepByStepObserver {
     chains: [Chain; 2],
     last: Option<Measurement>,
     diag: ObserverDiagnostics,
+    /// `sin_cos` of the estimate's angles, kept across samples (see [`TrigCache`]).
+    trig: TrigCache,
 }
 
 impl StepByStepObserver {
@@ -341,6 +344,7 @@ impl StepByStepObserver {
                 indices: [3, 3],
                 ..Default::default()
             },
+            trig: TrigCache::new(),
         })
     }
 
@@ -367,10 +371,10 @@ impl StepByStepObserver {
         y: Vector2<f64>,
         dt: f64,
     ) -> Result<StateVector, ObserverFault> {
-        let mut ev = observability::evaluate(&self.model, self.map(), x);
+        let mut ev = observability::evaluate_cached(&self.model, self.map(), x, &mut self.trig);
         if !self.switched && ev.det().abs() <= self.params.d_sw {
             self.switch_to_42();
-            ev = observability::evaluate(&self.model, self.map(), x);
+            ev = observability::evaluate_cached(&self.model, self.map(), x, &mut self.trig);
         }
         let det = ev.det();
         let p = self.params;
@@ -438,18 +442,18 @@ impl StateObserver for StepByStepObserver {
         match self.params.discretization {
             Discretization::Explicit => {
                 let Some(last) = self.last else {
-                    self.x_hat = predict(&self.model, &self.x_hat, torque, dt);
+                    self.x_hat = predict(&self.model, &self.x_hat, torque, dt, &mut self.trig);
                     self.last = Some(*m);
                     return Ok(());
                 };
                 let x0 = self.x_hat;
                 // Correction from the last sample, added to the prediction.
                 let corrected = self.correction(&x0, last.q_rel, dt)?;
-                let pred = predict(&self.model, &x0, torque, dt);
+                let pred = predict(&self.model, &x0, torque, dt, &mut self.trig);
                 self.x_hat = pred + (corrected - x0);
             }
             Discretization::Implicit => {
-                let pred = predict(&self.model, &self.x_hat, torque, dt);
+                let pred = predict(&self.model, &self.x_hat, torque, dt, &mut self.trig);
                 self.x_hat = self.correction(&pred, m.q_rel, dt)?;
             }
         }
@@ -463,7 +467,7 @@ impl StateObserver for StepByStepObserver {
     }
 
     fn impact(&mut self, torque: &Vector2<f64>, dt: f64) -> Result<StateVector, ObserverFault> {
-        let (pred, plus) = impact_estimate(&self.model, &self.x_hat, torque, dt)?;
+        let (pred, plus) = impact_estimate(&self.model, &self.x_hat, torque, dt, &mut self.trig)?;
         self.x_hat = plus;
         // Back to indices {3,3} for the new step; the activation latches are kept (the errors
         // have converged), the equivalent injections restart from zero.

@@ -12,6 +12,7 @@
 use super::observability::{self, ObservabilityMap};
 use super::{Measurement, ObserverDiagnostics, ObserverFault, StateObserver};
 use crate::control::generalised;
+use crate::model::trig::TrigCache;
 use crate::model::{BipedModel, StateVector};
 use nalgebra::{SVector, Vector2};
 use serde::{Deserialize, Serialize};
@@ -171,12 +172,15 @@ pub(crate) fn predict(
     x: &StateVector,
     torque: &Vector2<f64>,
     dt: f64,
+    trig: &mut TrigCache,
 ) -> StateVector {
     if dt == 0.0 {
         return *x;
     }
     let tau = generalised(torque);
-    let f = |x: &StateVector| model.flow(x, &tau);
+    // The four stages are within `dt |q̇|` of each other and of the last samples: the cache
+    // serves them from one anchor.
+    let mut f = |x: &StateVector| model.flow_cached(x, &tau, trig);
     let k1 = f(x);
     let k2 = f(&(x + k1 * (dt / 2.0)));
     let k3 = f(&(x + k2 * (dt / 2.0)));
@@ -191,8 +195,9 @@ pub(crate) fn impact_estimate(
     x_hat: &StateVector,
     torque: &Vector2<f64>,
     dt: f64,
+    trig: &mut TrigCache,
 ) -> Result<(StateVector, StateVector), ObserverFault> {
-    let pred = predict(model, x_hat, torque, dt);
+    let pred = predict(model, x_hat, torque, dt, trig);
     let r = model.impact(&pred).ok_or_else(|| ObserverFault {
         cause: "impact map singular at the estimate".into(),
     })?;
@@ -213,6 +218,8 @@ pub struct TwistingObserver {
     /// Last measurement (the explicit scheme corrects with it).
     last: Option<Measurement>,
     diag: ObserverDiagnostics,
+    /// `sin_cos` of the estimate's angles, kept across samples (see [`TrigCache`]).
+    trig: TrigCache,
 }
 
 impl TwistingObserver {
@@ -235,6 +242,7 @@ impl TwistingObserver {
                 indices: [2, 2],
                 ..Default::default()
             },
+            trig: TrigCache::new(),
         })
     }
 
@@ -298,13 +306,17 @@ impl StateObserver for TwistingObserver {
             Discretization::Explicit => {
                 // Correction evaluated at the last sample, held over the period.
                 let Some(last) = self.last else {
-                    self.x_hat = predict(&self.model, &self.x_hat, torque, dt);
+                    self.x_hat = predict(&self.model, &self.x_hat, torque, dt, &mut self.trig);
                     self.last = Some(*m);
                     return Ok(());
                 };
                 let lq = last.qdot_rel.unwrap_or(qd);
-                let ev =
-                    observability::evaluate(&self.model, ObservabilityMap::Phi2211, &self.x_hat);
+                let ev = observability::evaluate_cached(
+                    &self.model,
+                    ObservabilityMap::Phi2211,
+                    &self.x_hat,
+                    &mut self.trig,
+                );
                 let det = ev.det();
                 let c = self.scale(det);
                 let e1 = ev.z[0] - lq[0];
@@ -321,15 +333,20 @@ impl StateObserver for TwistingObserver {
                     -p.lambda5 * e5.signum(),
                     -p.lambda6 * e6.signum(),
                 ]);
-                let pred = predict(&self.model, &self.x_hat, torque, dt);
+                let pred = predict(&self.model, &self.x_hat, torque, dt, &mut self.trig);
                 self.x_hat = self.correct(&pred, &ev, c, &(chi * dt))?;
                 self.prev_err = Vector2::new(e1, e3);
                 self.diag.det = det;
                 self.diag.correction_scale = c;
             }
             Discretization::Implicit => {
-                let pred = predict(&self.model, &self.x_hat, torque, dt);
-                let ev = observability::evaluate(&self.model, ObservabilityMap::Phi2211, &pred);
+                let pred = predict(&self.model, &self.x_hat, torque, dt, &mut self.trig);
+                let ev = observability::evaluate_cached(
+                    &self.model,
+                    ObservabilityMap::Phi2211,
+                    &pred,
+                    &mut self.trig,
+                );
                 let det = ev.det();
                 let c = self.scale(det);
                 let e1 = ev.z[0] - y[0];
@@ -372,7 +389,7 @@ impl StateObserver for TwistingObserver {
     }
 
     fn impact(&mut self, torque: &Vector2<f64>, dt: f64) -> Result<StateVector, ObserverFault> {
-        let (pred, plus) = impact_estimate(&self.model, &self.x_hat, torque, dt)?;
+        let (pred, plus) = impact_estimate(&self.model, &self.x_hat, torque, dt, &mut self.trig)?;
         self.x_hat = plus;
         self.prev_err = Vector2::zeros();
         self.last = None;

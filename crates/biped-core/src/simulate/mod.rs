@@ -15,6 +15,7 @@ pub use sensor::{Sensor, SensorConfig};
 
 use crate::control::{ControlError, DecouplingController, generalised};
 use crate::impact::Gait;
+use crate::model::trig::TrigCache;
 use crate::model::{BipedModel, ModelError, State, StateVector};
 use crate::observer::{ObserverDiagnostics, StateObserver};
 use nalgebra::{Vector2, Vector3};
@@ -421,7 +422,12 @@ enum Integration {
 }
 
 impl ClosedLoop {
-    fn plant_flow(&self, x: &StateVector, torque: &Vector2<f64>) -> StateVector {
+    fn plant_flow(
+        &self,
+        x: &StateVector,
+        torque: &Vector2<f64>,
+        trig: &mut TrigCache,
+    ) -> StateVector {
         let mut tau = generalised(torque);
         let f = self.config.friction;
         if f > 0.0 {
@@ -429,7 +435,7 @@ impl ClosedLoop {
             tau[0] -= f * sign0(x[0]);
             tau[1] -= f * sign0(x[1]);
         }
-        self.model.flow(x, &tau)
+        self.model.flow_cached(x, &tau, trig)
     }
 
     /// Checks for a fall at `x`; `k` are its kinematics (shared with the foot-height record).
@@ -464,14 +470,17 @@ impl ClosedLoop {
         t1: f64,
         torque: &Vector2<f64>,
         min_foot: &mut f64,
+        trig: &mut TrigCache,
     ) -> Integration {
-        let mut f = |_t: f64, x: &StateVector| self.plant_flow(x, torque);
+        // One cache serves the stages, the step-end kinematics and the next samples: the anchor
+        // moves only when an angle has moved 1/64 rad from it (about 50 samples of walking).
         let guard = |x: &StateVector| self.gait.guard(&Vector3::new(x[3], x[4], x[5]));
         let mut t = t0;
         let mut x = *x0;
-        let mut k = f(t, &x);
+        let mut k = self.plant_flow(&x, torque, trig);
         let mut g0 = guard(&x);
         while t < t1 {
+            let mut f = |_t: f64, x: &StateVector| self.plant_flow(x, torque, trig);
             let (ds, k1) = match ig.step(&mut f, t, &x, &k, t1) {
                 Ok(r) => r,
                 Err(e) => {
@@ -495,7 +504,9 @@ impl ClosedLoop {
                     return Integration::Impact { t: ti, x_minus: xm };
                 }
             }
-            let kin = self.model.kinematics(&Vector3::new(x1[3], x1[4], x1[5]));
+            let kin = self
+                .model
+                .kinematics_cached(&Vector3::new(x1[3], x1[4], x1[5]), trig);
             *min_foot = min_foot.min(kin.swing_foot[1]);
             if let Some(o) = self.fall_check(&x1, &kin, ds.t1()) {
                 return Integration::Failed(o);
@@ -516,6 +527,8 @@ impl ClosedLoop {
         let h = 1.0 / self.config.sample_rate;
         let mut sensor = Sensor::new(self.config.sensor, self.model.params.gear_ratio);
         let mut ig = Dopri5::<6>::new(self.config.tolerances, h);
+        let mut trig = TrigCache::new();
+        let mut ctl_trig = TrigCache::new();
         let uses_vel = match &self.feedback {
             Feedback::Observer(o) => o.uses_velocities(),
             Feedback::TrueState => true,
@@ -601,7 +614,7 @@ impl ClosedLoop {
                     switched_at = Some(t - t_start);
                 }
                 last_indices = Some(diag.indices);
-                let out = match self.controller.torque(&xhat) {
+                let out = match self.controller.torque_cached(&xhat, &mut ctl_trig) {
                     Ok(o) => o,
                     Err(e) => {
                         let cause = match e {
@@ -640,7 +653,7 @@ impl ClosedLoop {
                 // Hold the torque over one period.
                 t_sample = t;
                 let t_next = t_start + (k + 1) as f64 * h;
-                match self.integrate(&mut ig, t, &x, t_next, &torque, &mut min_foot) {
+                match self.integrate(&mut ig, t, &x, t_next, &torque, &mut min_foot, &mut trig) {
                     Integration::Reached(x1) => {
                         x = x1;
                         t = t_next;
