@@ -9,7 +9,7 @@
 use crate::impact::Gait;
 use crate::model::State;
 use crate::scenario::{FeedbackKind, Scenario, ScenarioError};
-use crate::simulate::{Outcome, Recorder, StepRecord, dopri::find_root};
+use crate::simulate::{Outcome, Recorder, StepRecord};
 use nalgebra::{DMatrix, SVector};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -166,6 +166,79 @@ pub struct LambdaMap {
     pub errors: [f64; 2],
 }
 
+/// A root of `g` in the bracket `[a, b]` (`g(a)`, `g(b)` of opposite signs, or one zero), to an
+/// absolute tolerance `tol` on the argument, with two evaluations per round run in parallel.
+///
+/// Each round evaluates `g` at `c ± w`, where `c` is the secant (regula falsi) estimate, and
+/// keeps the sub-interval of `[a, c - w, c + w, b]` where the sign changes. `w` starts at a
+/// fiftieth of the bracket; after a round whose pair enclosed the root, the next secant's error
+/// is predicted from this one's (the secant error of a smooth function scales with the square
+/// of the bracket) and `w` is four times that. On λ (smooth) three rounds take the grid's
+/// spacing below 1e-9, against six serial Illinois iterations. A pair that misses the root still
+/// shrinks the bracket; a round that fails to halve it is followed by a bisection round. Points
+/// where `g` is not finite (λ undefined) are skipped when looking for the sign change. The
+/// sequence of evaluations does not depend on the number of threads, so neither does the
+/// result. Returns the evaluated point with the smaller `|g|` of the final bracket.
+fn bracket_root_pairs<G: Fn(f64) -> f64 + Sync>(
+    g: &G,
+    (mut a, mut ga): (f64, f64),
+    (mut b, mut gb): (f64, f64),
+    tol: f64,
+) -> f64 {
+    if ga == 0.0 {
+        return a;
+    }
+    if gb == 0.0 {
+        return b;
+    }
+    if a > b {
+        std::mem::swap(&mut a, &mut b);
+        std::mem::swap(&mut ga, &mut gb);
+    }
+    let secant = |a: f64, ga: f64, b: f64, gb: f64| {
+        let c = (a * gb - b * ga) / (gb - ga);
+        (c.is_finite() && c > a && c < b).then_some(c)
+    };
+    let mut bisect = false;
+    let mut w = (b - a) / 50.0;
+    for _ in 0..100 {
+        let width = b - a;
+        if width < tol {
+            break;
+        }
+        let c = match secant(a, ga, b, gb) {
+            Some(c) if !bisect => c,
+            _ => 0.5 * (a + b),
+        };
+        let w_round = w.clamp(0.25 * tol, 0.25 * width);
+        let p1 = (c - w_round).max(a + 0.125 * w_round);
+        let p2 = (c + w_round).min(b - 0.125 * w_round);
+        let (g1, g2) = rayon::join(|| g(p1), || g(p2));
+        for (p, gp) in [(p1, g1), (p2, g2)] {
+            if gp == 0.0 {
+                return p;
+            }
+        }
+        // The first sign change among the finite values, left to right.
+        let pts = [(a, ga), (p1, g1), (p2, g2), (b, gb)];
+        let finite: Vec<(f64, f64)> = pts.into_iter().filter(|(_, v)| v.is_finite()).collect();
+        let Some(k) =
+            (0..finite.len() - 1).find(|&k| (finite[k].1 > 0.0) != (finite[k + 1].1 > 0.0))
+        else {
+            break;
+        };
+        (a, ga) = finite[k];
+        (b, gb) = finite[k + 1];
+        let enclosed = a == p1 && b == p2;
+        w = match (enclosed, secant(a, ga, b, gb)) {
+            (true, Some(c_next)) => 4.0 * (c_next - c).abs() * ((b - a) / width).powi(2),
+            _ => (b - a) / 50.0,
+        };
+        bisect = b - a > 0.5 * width;
+    }
+    if ga.abs() <= gb.abs() { a } else { b }
+}
+
 /// Samples λ on `points` values of `θ̂̇1(T_I⁰)` in `[from, to]` (in parallel), then locates
 /// its fixed point by bracketing and root finding on `λ(x(a)) - x(a)`.
 pub fn lambda_map(
@@ -212,19 +285,38 @@ pub fn lambda_map(
             continue;
         };
         if g0 == 0.0 || g0 * g1 < 0.0 {
+            // Every evaluation is kept, so the root's own point is not computed twice.
+            let memo = std::sync::Mutex::new(Vec::<LambdaPoint>::new());
             let eval = |a: f64| {
-                lambda_at(sc, kind, a, errors)
-                    .ok()
-                    .and_then(|p| g_of(&p))
-                    .unwrap_or(f64::NAN)
+                let p = lambda_at(sc, kind, a, errors).ok();
+                let g = p.as_ref().and_then(g_of).unwrap_or(f64::NAN);
+                if let Some(p) = p {
+                    memo.lock().expect("no panic holds the lock").push(p);
+                }
+                g
             };
-            let a_star = find_root(eval, w[0].thetadot1_initial, w[1].thetadot1_initial, 1e-9);
+            let (a0, a1) = (w[0].thetadot1_initial, w[1].thetadot1_initial);
+            let a_star = bracket_root_pairs(&eval, (a0, g0), (a1, g1), 1e-9);
             let h = 1e-4;
-            let (pp, pm, pc) = (
-                lambda_at(sc, kind, a_star + h, errors)?,
-                lambda_at(sc, kind, a_star - h, errors)?,
-                lambda_at(sc, kind, a_star, errors)?,
+            let known = memo
+                .into_inner()
+                .expect("no panic holds the lock")
+                .into_iter()
+                .chain([w[0].clone(), w[1].clone()])
+                .find(|p| p.thetadot1_initial == a_star);
+            let ((pp, pm), pc) = rayon::join(
+                || {
+                    rayon::join(
+                        || lambda_at(sc, kind, a_star + h, errors),
+                        || lambda_at(sc, kind, a_star - h, errors),
+                    )
+                },
+                || match known {
+                    Some(p) => Ok(p),
+                    None => lambda_at(sc, kind, a_star, errors),
+                },
             );
+            let (pp, pm, pc) = (pp?, pm?, pc?);
             if let (Some(lp), Some(xp), Some(lm), Some(xm), Some(xc)) = (
                 pp.lambda,
                 pp.thetadot1,
@@ -435,4 +527,41 @@ pub fn return_map(sc: &Scenario, kind: FeedbackKind) -> Result<ReturnMap, Scenar
         dimension: n,
         step_study: study,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    #[test]
+    fn paired_bracketing_converges_in_few_rounds_on_a_smooth_function() {
+        // Like λ(a) - x(a) near the fixed point: smooth, slope about -0.24, mild curvature.
+        let calls = AtomicUsize::new(0);
+        let g = |a: f64| {
+            calls.fetch_add(1, Ordering::Relaxed);
+            -0.24 * (a + 1.6) + 0.05 * (a + 1.6).powi(2)
+        };
+        let root = bracket_root_pairs(&g, (-1.64, g(-1.64)), (-1.56, g(-1.56)), 1e-9);
+        assert!((root + 1.6).abs() < 1e-9, "{root}");
+        // Two bracket ends + at most three rounds of two.
+        assert!(calls.load(Ordering::Relaxed) <= 2 + 6, "{calls:?}");
+    }
+
+    #[test]
+    fn paired_bracketing_is_robust_to_holes_and_bad_estimates() {
+        // Undefined (NaN) on part of the bracket, and a steep kink that defeats the secant.
+        let g = |a: f64| {
+            if (0.1..0.3).contains(&a) {
+                f64::NAN
+            } else if a < 0.7 {
+                -1.0
+            } else {
+                (a - 0.7) * 1e6 - 1e-3
+            }
+        };
+        let root = bracket_root_pairs(&g, (1.0, g(1.0)), (0.0, g(0.0)), 1e-12);
+        let exact = 0.7 + 1e-9;
+        assert!((root - exact).abs() < 1e-11, "{root} vs {exact}");
+    }
 }

@@ -84,14 +84,9 @@ fn small_sin_cos_m1(d: f64) -> (f64, f64) {
 mod tests {
     use super::*;
 
+    /// Absolute difference in units of the rounding unit of 1 (sines and cosines are ≤ 1).
     fn ulps(a: f64, b: f64) -> f64 {
-        (a - b).abs()
-            / f64::EPSILON
-            / b.abs()
-                .max(f64::MIN_POSITIVE)
-                .max(1e-300)
-                .min(1.0)
-                .max(0.25)
+        (a - b).abs() / f64::EPSILON
     }
 
     #[test]

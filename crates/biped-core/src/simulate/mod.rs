@@ -461,13 +461,12 @@ impl ClosedLoop {
         None
     }
 
-    /// Integrates the plant from `(t0, x0)` to `t1` under a held torque, stopping at an impact.
+    /// Integrates the plant from `x0` at `t0` to `t1` under a held torque, stopping at an impact.
     fn integrate(
         &self,
         ig: &mut Dopri5<6>,
-        t0: f64,
+        (t0, t1): (f64, f64),
         x0: &StateVector,
-        t1: f64,
         torque: &Vector2<f64>,
         min_foot: &mut f64,
         trig: &mut TrigCache,
@@ -653,7 +652,7 @@ impl ClosedLoop {
                 // Hold the torque over one period.
                 t_sample = t;
                 let t_next = t_start + (k + 1) as f64 * h;
-                match self.integrate(&mut ig, t, &x, t_next, &torque, &mut min_foot, &mut trig) {
+                match self.integrate(&mut ig, (t, t_next), &x, &torque, &mut min_foot, &mut trig) {
                     Integration::Reached(x1) => {
                         x = x1;
                         t = t_next;
