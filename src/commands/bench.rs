@@ -12,6 +12,7 @@ use crate::cli::BenchArgs;
 use crate::config;
 use anyhow::{Context, Result};
 use biped_core::control::DecouplingController;
+use biped_core::model::trig::TrigCache;
 use biped_core::model::{State, StateVector};
 use biped_core::observer::Measurement;
 use biped_core::scenario::{FeedbackKind, Scenario};
@@ -136,9 +137,11 @@ fn micro(
     let n = x.len() - 1;
     let per_sample = |d: f64| d / n as f64 * 1e6;
     let (ctl_s, passes) = repeat(|| {
+        // One sin_cos cache across the samples, as the loop keeps it.
+        let mut trig = TrigCache::new();
         let t0 = Instant::now();
         for xh in &x_hat[1..] {
-            black_box(ctl.torque(black_box(xh)).ok());
+            black_box(ctl.torque_cached(black_box(xh), &mut trig).ok());
         }
         Ok(t0.elapsed())
     })?;
@@ -174,10 +177,11 @@ fn micro(
     })?;
     let (both_s, _) = repeat(|| {
         let mut o = fresh()?;
+        let mut trig = TrigCache::new();
         let t0 = Instant::now();
         for k in 0..n {
             black_box(o.update(&meas[k], &torque[k], h).is_ok());
-            black_box(ctl.torque(&o.estimate()).ok());
+            black_box(ctl.torque_cached(&o.estimate(), &mut trig).ok());
         }
         Ok(t0.elapsed())
     })?;

@@ -5,6 +5,7 @@
 mod common;
 
 use biped_core::control::{DecouplingController, generalised};
+use biped_core::model::trig::TrigCache;
 use biped_core::model::{BipedModel, State};
 use biped_core::observer::observability::{self, ObservabilityMap};
 use biped_core::observer::{Discretization, StateObserver, StepByStepObserver, TwistingObserver};
@@ -52,6 +53,16 @@ fn model_benches(c: &mut Criterion) {
             b.iter(|| observability::evaluate(&model, black_box(map), black_box(&x)))
         });
     }
+    // The nested-dual reference the fast Φ42 is tested against.
+    g.bench_function("phi42_nested_duals", |b| {
+        b.iter(|| {
+            observability::evaluate_reference(
+                &model,
+                black_box(ObservabilityMap::Phi42),
+                black_box(&x),
+            )
+        })
+    });
     g.finish();
 }
 
@@ -66,6 +77,14 @@ fn controller_benches(c: &mut Criterion) {
         b.iter(|| {
             i = (i + 1) % xs.len();
             ctl.torque(black_box(&xs[i]))
+        })
+    });
+    // As the loop calls it: consecutive estimates, one cache kept across them.
+    let mut trig = TrigCache::new();
+    g.bench_function("torque_cached", |b| {
+        b.iter(|| {
+            i = (i + 1) % xs.len();
+            ctl.torque_cached(black_box(&xs[i]), &mut trig)
         })
     });
     g.bench_function("lie_derivatives", |b| {
@@ -139,10 +158,12 @@ fn per_sample_benches(c: &mut Criterion) {
     let x0 = State::from_paper(sc.initial.estimate).to_vector();
     let obs = TwistingObserver::new(sc.biped().unwrap(), sc.observer.smo, x0).unwrap();
     let mut r = Replay::new(obs, &sc, &step);
+    // The loop keeps one sin_cos cache for the controller across samples; so does the bench.
+    let mut trig = TrigCache::new();
     g.bench_function("controller+smo", |b| {
         b.iter(|| {
             r.update();
-            ctl.torque(&r.obs.estimate())
+            ctl.torque_cached(&r.obs.estimate(), &mut trig)
         })
     });
     let (sc, step) = recorded(
@@ -153,10 +174,11 @@ fn per_sample_benches(c: &mut Criterion) {
     let x0 = State::from_paper(sc.initial.estimate).to_vector();
     let obs = StepByStepObserver::new(sc.biped().unwrap(), sc.observer.step_by_step, x0).unwrap();
     let mut r = Replay::new(obs, &sc, &step);
+    let mut trig = TrigCache::new();
     g.bench_function("controller+step_by_step", |b| {
         b.iter(|| {
             r.update();
-            ctl.torque(&r.obs.estimate())
+            ctl.torque_cached(&r.obs.estimate(), &mut trig)
         })
     });
     g.finish();

@@ -71,12 +71,19 @@ impl TrigCache {
     }
 }
 
-/// `(sin d, cos d - 1)` for `|d| ≤ 1/64` by their Taylor series (Horner form).
+/// `(sin d, cos d - 1)` for `|d| ≤ 1/64` by their Taylor series (Horner form, coefficients as
+/// products: a division would cost more than the whole series).
 #[inline]
 fn small_sin_cos_m1(d: f64) -> (f64, f64) {
+    const S3: f64 = -1.0 / 6.0;
+    const S5: f64 = 1.0 / 120.0;
+    const S7: f64 = -1.0 / 5040.0;
+    const C2: f64 = -0.5;
+    const C4: f64 = 1.0 / 24.0;
+    const C6: f64 = -1.0 / 720.0;
     let d2 = d * d;
-    let s = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)));
-    let cm1 = -d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0));
+    let s = d + d * d2 * (S3 + d2 * (S5 + d2 * S7));
+    let cm1 = d2 * (C2 + d2 * (C4 + d2 * C6));
     (s, cm1)
 }
 

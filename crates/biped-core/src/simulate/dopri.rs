@@ -196,11 +196,7 @@ impl<const N: usize> Dopri5<N> {
                 self.h = h * 0.1;
                 continue;
             }
-            let factor = if err == 0.0 {
-                5.0
-            } else {
-                (0.9 * err.powf(-0.2)).clamp(0.2, 5.0)
-            };
+            let factor = growth_factor(err);
             if err <= 1.0 {
                 let r2 = y1 - y;
                 let r3 = k1 * h - r2;
@@ -225,6 +221,22 @@ impl<const N: usize> Dopri5<N> {
             }
             self.h = h * factor.min(1.0);
         }
+    }
+}
+
+/// Step-size factor `0.9 err^(-1/5)`, clamped to `[0.2, 5]`.
+///
+/// The formula reaches the cap 5 below `err = (0.9/5)^5 ≈ 1.89e-4`; in the sampled loop the
+/// steps are cut to the sample period and `err` is far below that, so the `powf` (15 % of the
+/// true-state loop's time) is skipped there. The margin keeps the result identical to the
+/// clamped formula (tested).
+#[inline]
+fn growth_factor(err: f64) -> f64 {
+    const CAPPED_BELOW: f64 = 0.18 * 0.18 * 0.18 * 0.18 * 0.18 * (1.0 - 1e-9);
+    if err < CAPPED_BELOW {
+        5.0
+    } else {
+        (0.9 * err.powf(-0.2)).clamp(0.2, 5.0)
     }
 }
 
@@ -277,6 +289,28 @@ pub fn find_root<G: FnMut(f64) -> f64>(mut g: G, mut a: f64, mut b: f64, tol: f6
 mod tests {
     use super::*;
     use nalgebra::Vector2;
+
+    #[test]
+    fn growth_factor_shortcut_equals_the_clamped_formula() {
+        let formula = |e: f64| {
+            if e == 0.0 {
+                5.0
+            } else {
+                (0.9 * f64::powf(e, -0.2)).clamp(0.2, 5.0)
+            }
+        };
+        let mut e = 1e-300;
+        while e < 1e6 {
+            assert_eq!(growth_factor(e), formula(e), "{e:e}");
+            e *= 1.001;
+        }
+        let edge = 0.18f64.powi(5);
+        for k in -1000..=1000 {
+            let e = edge * (1.0 + k as f64 * 1e-12);
+            assert_eq!(growth_factor(e), formula(e), "{e:e}");
+        }
+        assert_eq!(growth_factor(0.0), 5.0);
+    }
 
     #[test]
     fn harmonic_oscillator_and_dense_output() {
