@@ -156,19 +156,24 @@ impl BipedModel {
     }
 
     fn coriolis_vector_trig<T: Scalar>(&self, s12: T, s1: T, qd: &Vector3<T>) -> Vector3<T> {
-        let sigma = s12 * self.a;
-        let beta = s1 * self.b;
+        let (pp, nn) = Self::coriolis_parts(qd);
+        pp * (s12 * self.a) + nn * (s1 * self.b)
+    }
+
+    /// `C q̇ = σ P(q̇) + β N(q̇)` with `σ = m2 l1 s2 sin(δ1 - δ2)`, `β = m3 l1 s3 sin δ1` and the
+    /// quadratic forms `P = (δ̇1 - δ̇2) M q̇ + [-μ, μ, 0]`, `N = δ̇1 N q̇ - [ν, 0, 0]` (notation of
+    /// [`Self::coriolis_vector`]): the angles enter only through `σ` and `β`, which is what lets
+    /// [`Self::drift_jacobian`] differentiate them by the chain rule.
+    fn coriolis_parts<T: Scalar>(qd: &Vector3<T>) -> (Vector3<T>, Vector3<T>) {
         let (d1, d2, p) = (qd[0], qd[1], qd[2]);
         let mq = [d2 + p, d1 + p, d1 + d2 + p * 2.0];
-        let nq = [p, T::zero(), d1 + p * 2.0];
+        let nq2 = d1 + p * 2.0;
         let mu = d1 * d2 + d1 * p + d2 * p + p * p;
         let nu = d1 * p + p * p;
-        let k1 = sigma * (d1 - d2);
-        let k2 = beta * d1;
-        Vector3::new(
-            k1 * mq[0] + k2 * nq[0] - sigma * mu - beta * nu,
-            k1 * mq[1] + sigma * mu,
-            k1 * mq[2] + k2 * nq[2],
+        let w = d1 - d2;
+        (
+            Vector3::new(w * mq[0] - mu, w * mq[1] + mu, w * mq[2]),
+            Vector3::new(d1 * p - nu, T::zero(), d1 * nq2),
         )
     }
 
@@ -275,12 +280,13 @@ impl BipedModel {
     /// observers' maps; a dual number `x + ε v` for a directional derivative of the Jacobian,
     /// which gives Φ42's exact Jacobian in [`crate::observer::observability`]).
     ///
-    /// Only the right-hand side `r = -C q̇ - G` goes through dual numbers; then
-    /// `∂q̈/∂x_j = D⁻¹ (∂r/∂x_j - ∂D/∂x_j q̈)` with the closed-form `∂D/∂δi` (checked against
-    /// automatic differentiation in the tests). The three `sin_cos` are taken once on `T` and
-    /// lifted into the dual numbers by the chain rule (`d sin a = cos a da`), so no
-    /// trigonometric function is evaluated on a dual vector. About four times cheaper than
-    /// pushing `DualSVec64<6>` through the whole solve.
+    /// `∂q̈/∂x_j = D⁻¹ (∂r/∂x_j - ∂D/∂x_j q̈)` for the right-hand side `r = -C q̇ - G`, with the
+    /// closed-form `∂D/∂δi`. In `r`, `C q̇ = σ P(q̇) + β N(q̇)` (see `coriolis_parts`): the
+    /// velocity gradients of the quadratic forms `P`, `N` come from dual numbers over the three
+    /// velocities, and the angles enter only through the sines in `σ`, `β` and `G`, whose
+    /// derivatives are the matching cosines (chain rule), so no trigonometric function is
+    /// evaluated on a dual number. A test checks the result against dual numbers pushed through
+    /// the whole model and solve (`DualSVec64<6>`), which costs several times more.
     pub fn drift_jacobian<T: Scalar>(
         &self,
         x: &StateVector<T>,
@@ -308,46 +314,53 @@ impl BipedModel {
         [c1, c2, cp]: [T; 3],
     ) -> Option<(StateVector<T>, SMatrix<T, 6, 6>)> {
         use num_dual::{Derivative, DualSVec};
-        type D6<T> = DualSVec<T, 6>;
-        let var = |i: usize| D6::<T>::from_re(x[i]).derivative(i);
-        let qd = Vector3::new(var(0), var(1), var(2));
+        // r = -C q̇ - G. With C q̇ = σ P(q̇) + β N(q̇) the q̇-gradients of the quadratic forms P, N
+        // come from dual numbers over the three velocities; σ, β and G depend on the angles
+        // through sines whose derivatives are the cosines (chain rule, closed form).
+        let var = |i: usize| DualSVec::<T, 3>::from_re(x[i]).derivative(i);
+        let (pp, nn) = Self::coriolis_parts(&Vector3::new(var(0), var(1), var(2)));
         let s12 = s1 * c2 - c1 * s2;
         let c12 = c1 * c2 + s1 * s2;
-        // A function of the angles with value `v` and partial derivatives `d` with respect to
-        // (δ1, δ2, ψ), as a dual vector.
-        let lift = |v: T, d: [T; 3]| {
-            let mut g = SVector::<T, 6>::zeros();
-            g[3] = d[0];
-            g[4] = d[1];
-            g[5] = d[2];
-            D6::<T>::new(v, Derivative::some(g))
-        };
-        let z = T::zero();
-        let s12d = lift(s12, [c12, -c12, z]);
-        let s1d = lift(s1, [c1, z, z]);
-        // sin(ψ + δ1), sin(ψ + δ2) and sin ψ for the gravity vector.
+        let (sigma, beta) = (s12 * self.a, s1 * self.b);
+        let (dsigma1, dbeta1) = (c12 * self.a, c1 * self.b);
+        // sin and cos of ψ + δ1 and ψ + δ2 for the gravity vector.
         let sp1 = sp * c1 + cp * s1;
         let cp1 = cp * c1 - sp * s1;
         let sp2 = sp * c2 + cp * s2;
         let cp2 = cp * c2 - sp * s2;
-        let g1 = lift(sp1, [cp1, z, cp1]) * self.ga;
-        let g2 = -lift(sp2, [z, cp2, cp2]) * self.gb;
-        let g3 = lift(sp, [z, z, cp]) * self.gc;
-        let grav = Vector3::new(g1, g2, g1 + g2 - g3);
-        let r = -self.coriolis_vector_trig(s12d, s1d, &qd) - grav;
+        let (g1, g2) = (sp1 * self.ga, -sp2 * self.gb);
+        let grav = [g1, g2, g1 + g2 - sp * self.gc];
+        let (dg1, dg2) = (cp1 * self.ga, -cp2 * self.gb);
+        // ∂G/∂(δ1, δ2, ψ), row by row.
+        let dgrav = [
+            [dg1, T::zero(), dg1],
+            [T::zero(), dg2, dg2],
+            [dg1, dg2, dg1 + dg2 - cp * self.gc],
+        ];
+        let mut rhs = SMatrix::<T, 3, 6>::zeros();
+        let mut r0 = Vector3::<T>::zeros();
+        for i in 0..3 {
+            let (pi, ni) = (pp[i].re, nn[i].re);
+            r0[i] = -(sigma * pi + beta * ni) - grav[i];
+            let gp = match &pp[i].eps {
+                Derivative(Some(g)) => *g,
+                Derivative(None) => SVector::zeros(),
+            };
+            let gn = match &nn[i].eps {
+                Derivative(Some(g)) => *g,
+                Derivative(None) => SVector::zeros(),
+            };
+            for j in 0..3 {
+                rhs[(i, j)] = -(sigma * gp[j] + beta * gn[j]);
+            }
+            rhs[(i, 3)] = -(dsigma1 * pi + dbeta1 * ni) - dgrav[i][0];
+            rhs[(i, 4)] = dsigma1 * pi - dgrav[i][1];
+            rhs[(i, 5)] = -dgrav[i][2];
+        }
         let d = self.mass_matrix_trig(c12, c1);
-        let r0 = r.map(|v| v.re);
         let dinv = spd3_inverse(&d)?;
         let qdd = dinv * r0;
         let [d1, d2] = self.mass_matrix_partials_trig(s12, s1);
-        let mut rhs = SMatrix::<T, 3, 6>::zeros();
-        for i in 0..3 {
-            if let Derivative(Some(g)) = &r[i].eps {
-                for j in 0..6 {
-                    rhs[(i, j)] = g[j];
-                }
-            }
-        }
         let c3 = d1 * qdd;
         let c4 = d2 * qdd;
         for i in 0..3 {
