@@ -31,6 +31,24 @@ fn a_diverging_estimate_is_an_observer_fault_or_a_fall() {
     assert!(s.final_state.iter().all(|v| v.is_finite()), "{:?}", s);
 }
 
+#[test]
+fn an_estimate_outside_the_models_domain_is_an_observer_fault() {
+    // ψ̂̇ = 1e6 rad/s carries ψ̂ about 100 rad away within one sample. Before this check the loop
+    // fed such estimates to the controller, whose trigonometry wraps them, and could report
+    // "walking" with e_ψ = 130 rad (Prop. 2 with a tiny threshold, docs/results.md).
+    let mut sc = Scenario::paper_smo();
+    sc.initial.estimate[2] = 1e6;
+    let mut lp = sc.closed_loop(FeedbackKind::Smo).unwrap();
+    let s = lp.run(&sc.initial_true(), 2, &mut biped_core::simulate::NoHooks);
+    match s.outcome {
+        Outcome::ObserverFault { t, ref cause } => {
+            assert!(t < 1e-3, "reported at the first samples, not at t = {t}");
+            assert!(cause.contains("left the model's domain"), "{cause}");
+        }
+        ref other => panic!("expected an observer fault, got {other:?}"),
+    }
+}
+
 struct Every {
     at: [usize; 2],
     values: Vec<f64>,

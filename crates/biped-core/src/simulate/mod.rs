@@ -415,6 +415,27 @@ pub struct ClosedLoop {
     pub config: SimConfig,
 }
 
+/// Why an estimate cannot be used, if it cannot: not finite, or an angle outside the model's
+/// domain `|δ̂1|, |δ̂2|, |ψ̂| < π` (the same domain as the plant's). A diverged observer (its
+/// estimate tens of radians off, e.g. Proposition 2 with a threshold so small that the inverse
+/// Jacobian blows up near the singularity) is reported as such rather than fed to the
+/// controller, whose trigonometry would silently wrap it.
+fn estimate_fault(e: &StateVector) -> Option<String> {
+    if !e.iter().all(|v| v.is_finite()) {
+        return Some("non-finite estimate".into());
+    }
+    let names = ["delta1", "delta2", "psi"];
+    (3..6)
+        .find(|&i| e[i].abs() >= std::f64::consts::PI)
+        .map(|i| {
+            format!(
+                "estimate left the model's domain: {}_hat = {:.3} rad (|angle| must stay below pi)",
+                names[i - 3],
+                e[i]
+            )
+        })
+}
+
 enum Integration {
     Reached(StateVector),
     Impact { t: f64, x_minus: StateVector },
@@ -592,12 +613,9 @@ impl ClosedLoop {
                         }
                         diag = o.diagnostics();
                         let e = o.estimate();
-                        if !e.iter().all(|v| v.is_finite()) {
+                        if let Some(cause) = estimate_fault(&e) {
                             return finish(
-                                Outcome::ObserverFault {
-                                    t,
-                                    cause: "non-finite estimate".into(),
-                                },
+                                Outcome::ObserverFault { t, cause },
                                 index - 1,
                                 &x,
                                 &e,
