@@ -173,8 +173,10 @@ pub struct LambdaMap {
 /// keeps the sub-interval of `[a, c - w, c + w, b]` where the sign changes. `w` starts at a
 /// fiftieth of the bracket; after a round whose pair enclosed the root, the next secant's error
 /// is predicted from this one's (the secant error of a smooth function scales with the square
-/// of the bracket) and `w` is four times that. On λ (smooth) three rounds take the grid's
-/// spacing below 1e-9, against six serial Illinois iterations. A pair that misses the root still
+/// of the bracket) and `w` is sixteen times that: λ comes from a sampled-data loop and is only
+/// piecewise smooth at small scales, where a factor of four missed the root in half the rounds.
+/// On paper-smo's λ four rounds take the grid's spacing below 1e-9, against six serial
+/// Illinois iterations. A pair that misses the root still
 /// shrinks the bracket; a round that fails to halve it is followed by a bisection round. Points
 /// where `g` is not finite (λ undefined) are skipped when looking for the sign change. The
 /// sequence of evaluations does not depend on the number of threads, so neither does the
@@ -231,7 +233,7 @@ fn bracket_root_pairs<G: Fn(f64) -> f64 + Sync>(
         (b, gb) = finite[k + 1];
         let enclosed = a == p1 && b == p2;
         w = match (enclosed, secant(a, ga, b, gb)) {
-            (true, Some(c_next)) => 4.0 * (c_next - c).abs() * ((b - a) / width).powi(2),
+            (true, Some(c_next)) => 16.0 * (c_next - c).abs() * ((b - a) / width).powi(2),
             _ => (b - a) / 50.0,
         };
         bisect = b - a > 0.5 * width;
