@@ -51,6 +51,9 @@ type Layout = [Option<usize>; 6];
 /// to a 2×2 block on these columns.
 const FREE: [usize; 2] = [2, 5];
 
+/// The other four, which every map contains as rows of its own.
+const MEASURED: [usize; 4] = [0, 1, 3, 4];
+
 /// A map's value and Jacobian at a state, with what the observers need from the Jacobian (its
 /// determinant and a solve).
 ///
@@ -132,7 +135,7 @@ impl MapEval {
         // The computed rows with the known components moved to the right-hand side.
         let rhs = self
             .general
-            .map(|r| dz[r] - [0, 1, 3, 4].iter().map(|&c| j[(r, c)] * dx[c]).sum::<f64>());
+            .map(|r| dz[r] - MEASURED.iter().map(|&c| j[(r, c)] * dx[c]).sum::<f64>());
         let [a, b] = self.general;
         let (b11, b12, b21, b22) = (
             j[(a, FREE[0])],
@@ -178,51 +181,42 @@ pub fn evaluate_cached(
     x: &StateVector,
     trig: &mut TrigCache,
 ) -> MapEval {
-    let lay = layout(map);
-    let mut z = SVector::zeros();
-    let mut jacobian = SMatrix::<f64, 6, 6>::zeros();
-    let mut fill =
-        |f: &StateVector, jf: &SMatrix<f64, 6, 6>, extra: Option<(f64, SVector<f64, 6>)>| {
-            let mut computed = [(f[0], jf.row(0).transpose()), (f[1], jf.row(1).transpose())];
-            if let Some(jerk) = extra {
-                computed[1] = jerk;
-            }
-            let mut k = 0;
-            for (r, row) in lay.iter().enumerate() {
-                match row {
-                    Some(c) => {
-                        z[r] = x[*c];
-                        jacobian[(r, *c)] = 1.0;
-                    }
-                    None => {
-                        z[r] = computed[k].0;
-                        jacobian.set_row(r, &computed[k].1.transpose());
-                        k += 1;
-                    }
-                }
-            }
-        };
-    let nan = || (StateVector::repeat(f64::NAN), SMatrix::repeat(f64::NAN));
-    if map == ObservabilityMap::Phi42 {
+    // The two computed rows (value, gradient), in order.
+    let unknown = [(f64::NAN, SVector::repeat(f64::NAN)); 2];
+    let computed: [(f64, SVector<f64, 6>); 2] = if map == ObservabilityMap::Phi42 {
         let f = model.flow_cached(x, &nalgebra::Vector3::zeros(), trig);
         let xt: StateVector<Dual64> = StateVector::from_fn(|i, _| Dual64::new(x[i], f[i]));
         match model.drift_jacobian(&xt) {
             Some((ft, jt)) => {
-                let fr = ft.map(|v| v.re);
                 let j = jt.map(|v| v.re);
                 let dj = jt.map(|v| v.eps);
-                let jerk = ft[0].eps;
-                let grad = dj.row(0).transpose() + (j.row(0) * j).transpose();
-                fill(&fr, &j, Some((jerk, grad)));
+                let jerk_grad = dj.row(0).transpose() + (j.row(0) * j).transpose();
+                [(ft[0].re, j.row(0).transpose()), (ft[0].eps, jerk_grad)]
             }
-            None => {
-                let (f, j) = nan();
-                fill(&f, &j, Some((f64::NAN, SVector::repeat(f64::NAN))));
-            }
+            None => unknown,
         }
     } else {
-        let (f, j) = model.drift_jacobian_cached(x, trig).unwrap_or_else(nan);
-        fill(&f, &j, None);
+        match model.drift_jacobian_cached(x, trig) {
+            Some((f, j)) => [(f[0], j.row(0).transpose()), (f[1], j.row(1).transpose())],
+            None => unknown,
+        }
+    };
+    let lay = layout(map);
+    let mut z = SVector::zeros();
+    let mut jacobian = SMatrix::<f64, 6, 6>::zeros();
+    let mut k = 0;
+    for (r, row) in lay.iter().enumerate() {
+        match row {
+            Some(c) => {
+                z[r] = x[*c];
+                jacobian[(r, *c)] = 1.0;
+            }
+            None => {
+                z[r] = computed[k].0;
+                jacobian.set_row(r, &computed[k].1.transpose());
+                k += 1;
+            }
+        }
     }
     MapEval::new(z, jacobian, lay)
 }

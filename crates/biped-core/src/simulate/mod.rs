@@ -415,6 +415,11 @@ pub struct ClosedLoop {
     pub config: SimConfig,
 }
 
+/// The index (3, 4 or 5) of the first angle of `x` outside the model's domain `|angle| < π`.
+fn angle_outside_domain(x: &StateVector) -> Option<usize> {
+    (3..6).find(|&i| x[i].abs() >= std::f64::consts::PI)
+}
+
 /// Why an estimate cannot be used, if it cannot: not finite, or an angle outside the model's
 /// domain `|δ̂1|, |δ̂2|, |ψ̂| < π` (the same domain as the plant's). A diverged observer (its
 /// estimate tens of radians off, e.g. Proposition 2 with a threshold so small that the inverse
@@ -425,15 +430,13 @@ fn estimate_fault(e: &StateVector) -> Option<String> {
         return Some("non-finite estimate".into());
     }
     let names = ["delta1", "delta2", "psi"];
-    (3..6)
-        .find(|&i| e[i].abs() >= std::f64::consts::PI)
-        .map(|i| {
-            format!(
-                "estimate left the model's domain: {}_hat = {:.3} rad (|angle| must stay below pi)",
-                names[i - 3],
-                e[i]
-            )
-        })
+    angle_outside_domain(e).map(|i| {
+        format!(
+            "estimate left the model's domain: {}_hat = {:.3} rad (|angle| must stay below pi)",
+            names[i - 3],
+            e[i]
+        )
+    })
 }
 
 enum Integration {
@@ -461,10 +464,7 @@ impl ClosedLoop {
 
     /// Checks for a fall at `x`; `k` are its kinematics (shared with the foot-height record).
     fn fall_check(&self, x: &StateVector, k: &crate::model::Kinematics, t: f64) -> Option<Outcome> {
-        if [x[3], x[4], x[5]]
-            .iter()
-            .any(|v| v.abs() >= std::f64::consts::PI)
-        {
+        if angle_outside_domain(x).is_some() {
             return Some(Outcome::LeftDomain { t });
         }
         if k.hip[1] < 0.5 * self.model.params.l1 {
@@ -614,12 +614,7 @@ impl ClosedLoop {
                         diag = o.diagnostics();
                         let e = o.estimate();
                         if let Some(cause) = estimate_fault(&e) {
-                            return finish(
-                                Outcome::ObserverFault { t, cause },
-                                index - 1,
-                                &x,
-                                &e,
-                            );
+                            return finish(Outcome::ObserverFault { t, cause }, index - 1, &x, &e);
                         }
                         e
                     }
