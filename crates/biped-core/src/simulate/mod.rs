@@ -183,7 +183,8 @@ pub enum Outcome {
         /// Cause.
         cause: String,
     },
-    /// The observer failed (singular observability map with no fallback, non-finite estimate).
+    /// The observer failed: singular observability map with no fallback, a non-finite estimate,
+    /// or an estimated angle outside the model's domain (`|angle| ≥ π`: a diverged observer).
     ObserverFault {
         /// Time (s).
         t: f64,
