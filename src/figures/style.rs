@@ -127,30 +127,22 @@ macro_rules! legend {
 #[macro_export]
 macro_rules! mesh {
     ($chart:expr, $x:expr, $y:expr) => {
-        $chart
-            .configure_mesh()
-            .x_desc($x)
-            .y_desc($y)
-            .x_label_formatter(&$crate::figures::style::tick)
-            .y_label_formatter(&$crate::figures::style::tick)
-            .label_style($crate::figures::style::tick_font())
-            .axis_desc_style($crate::figures::style::axis_font())
-            .bold_line_style($crate::figures::style::GRID)
-            .light_line_style($crate::figures::style::GRID_LIGHT)
-            .draw()?
+        $crate::mesh!(
+            $chart,
+            $x,
+            $y,
+            xfmt = &$crate::figures::style::tick,
+            yfmt = &$crate::figures::style::tick
+        )
     };
     ($chart:expr, $x:expr, $y:expr, yfmt = $f:expr) => {
-        $chart
-            .configure_mesh()
-            .x_desc($x)
-            .y_desc($y)
-            .x_label_formatter(&$crate::figures::style::tick)
-            .y_label_formatter($f)
-            .label_style($crate::figures::style::tick_font())
-            .axis_desc_style($crate::figures::style::axis_font())
-            .bold_line_style($crate::figures::style::GRID)
-            .light_line_style($crate::figures::style::GRID_LIGHT)
-            .draw()?
+        $crate::mesh!(
+            $chart,
+            $x,
+            $y,
+            xfmt = &$crate::figures::style::tick,
+            yfmt = $f
+        )
     };
     ($chart:expr, $x:expr, $y:expr, xfmt = $fx:expr, yfmt = $f:expr) => {
         $chart
