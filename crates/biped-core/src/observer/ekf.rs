@@ -302,14 +302,164 @@ fn flow_jacobian_times(j: &Matrix6, m: &Matrix6) -> Matrix6 {
     out
 }
 
-fn symmetrise(p: &mut Matrix6) {
-    for i in 0..6 {
-        for j in (i + 1)..6 {
+pub(crate) fn symmetrise<const N: usize>(p: &mut SMatrix<f64, N, N>) {
+    for i in 0..N {
+        for j in (i + 1)..N {
             let v = 0.5 * (p[(i, j)] + p[(j, i)]);
             p[(i, j)] = v;
             p[(j, i)] = v;
         }
     }
+}
+
+/// One RK4 step of the flow under the generalised torque `tau` and the exact Jacobian of
+/// the step, `(φ_h(x), ∂φ_h/∂x)` (module documentation).
+pub(crate) fn rk4_with_jacobian(
+    model: &BipedModel,
+    trig: &mut TrigCache,
+    x: &StateVector,
+    tau: &Vector3<f64>,
+    h: f64,
+) -> Option<(StateVector, Matrix6)> {
+    let (k1, j1) = model.flow_jacobian_cached(x, tau, trig)?;
+    let (k2, j2) = model.flow_jacobian_cached(&(x + k1 * (h / 2.0)), tau, trig)?;
+    let (k3, j3) = model.flow_jacobian_cached(&(x + k2 * (h / 2.0)), tau, trig)?;
+    let (k4, j4) = model.flow_jacobian_cached(&(x + k3 * h), tau, trig)?;
+    // K_i = ∂k_i/∂x by the chain rule through the stage points.
+    let kk1 = j1;
+    let kk2 = j2 + flow_jacobian_times(&j2, &kk1) * (h / 2.0);
+    let kk3 = j3 + flow_jacobian_times(&j3, &kk2) * (h / 2.0);
+    let kk4 = j4 + flow_jacobian_times(&j4, &kk3) * h;
+    let x_next = x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+    let f = Matrix6::identity() + (kk1 + kk2 * 2.0 + kk3 * 2.0 + kk4) * (h / 6.0);
+    Some((x_next, f))
+}
+
+/// The process noise over `h` at the estimate `x` for the force noise density `sigma_tau`
+/// (module documentation).
+pub(crate) fn process_noise(
+    model: &BipedModel,
+    trig: &mut TrigCache,
+    sigma_tau: f64,
+    x: &StateVector,
+    h: f64,
+) -> Option<Matrix6> {
+    let t = trig.get(&[x[3], x[4], x[5]]);
+    let [s1, s2, _] = t.s;
+    let [c1, c2, _] = t.c;
+    let d = model.mass_matrix_trig(c1 * c2 + s1 * s2, c1);
+    let dinv: Matrix3<f64> = spd3_inverse(&d)?;
+    let w = dinv * dinv * sigma_tau.powi(2);
+    let mut q = Matrix6::zeros();
+    q.fixed_view_mut::<3, 3>(0, 0).copy_from(&(w * h));
+    q.fixed_view_mut::<3, 3>(0, 3)
+        .copy_from(&(w * (h * h / 2.0)));
+    q.fixed_view_mut::<3, 3>(3, 0)
+        .copy_from(&(w * (h * h / 2.0)));
+    q.fixed_view_mut::<3, 3>(3, 3)
+        .copy_from(&(w * (h * h * h / 3.0)));
+    Some(q)
+}
+
+/// The Joseph-form update of the estimate `x` and covariance `p` (any state size `N`) with
+/// `M` measured coordinates `idx` of the state, values `y`, variances `r`, angle or not
+/// (innovation modulo 2π). `Err` if `H P Hᵀ + R` is not positive definite.
+pub(crate) fn joseph_update<const N: usize, const M: usize>(
+    x: &mut SVector<f64, N>,
+    p: &mut SMatrix<f64, N, N>,
+    idx: [usize; M],
+    y: [f64; M],
+    r: [f64; M],
+    angle: [bool; M],
+) -> Result<(), ()> {
+    let mut s = SMatrix::<f64, M, M>::zeros();
+    let mut pht = SMatrix::<f64, N, M>::zeros();
+    let mut nu = SVector::<f64, M>::zeros();
+    for a in 0..M {
+        for b in 0..M {
+            s[(a, b)] = p[(idx[a], idx[b])];
+        }
+        s[(a, a)] += r[a];
+        for i in 0..N {
+            pht[(i, a)] = p[(i, idx[a])];
+        }
+        nu[a] = if angle[a] {
+            angle_diff(y[a], x[idx[a]])
+        } else {
+            y[a] - x[idx[a]]
+        };
+    }
+    let chol = s.cholesky().ok_or(())?;
+    // K = P Hᵀ S⁻¹, solved as S Kᵀ = H P.
+    let k: SMatrix<f64, N, M> = chol.solve(&pht.transpose()).transpose();
+    *x += k * nu;
+    // Joseph form (I - K H) P (I - K H)ᵀ + K R Kᵀ, multiplied in that order but with the
+    // selection H written out: A P = P - K (H P), then (A P) Aᵀ = A P - (A P Hᵀ) Kᵀ.
+    let ap = *p - k * pht.transpose();
+    let mut aph = SMatrix::<f64, N, M>::zeros();
+    for (c, &i) in idx.iter().enumerate() {
+        aph.set_column(c, &ap.column(i));
+    }
+    let mut kr = k;
+    for (c, &rc) in r.iter().enumerate() {
+        kr.column_mut(c).scale_mut(rc);
+    }
+    let mut p_new = ap - (aph - kr) * k.transpose();
+    symmetrise(&mut p_new);
+    *p = p_new;
+    Ok(())
+}
+
+/// The swing foot's height at the angles of `x` and its gradient with respect to them, by
+/// dual numbers through the kinematics: `(z_foot(q), ∂z_foot/∂q)`.
+pub(crate) fn foot_height_gradient(model: &BipedModel, x: &StateVector) -> (f64, Vector3<f64>) {
+    use num_dual::{Derivative, DualSVec64};
+    let q: Vector3<DualSVec64<3>> =
+        Vector3::from_fn(|i, _| DualSVec64::<3>::from_re(x[3 + i]).derivative(i));
+    let z = model.kinematics(&q).swing_foot[1];
+    let mut g = Vector3::zeros();
+    if let Derivative(Some(d)) = &z.eps {
+        for i in 0..3 {
+            g[i] = d[i];
+        }
+    }
+    (z.re, g)
+}
+
+/// The impact map at `x_minus` and its exact Jacobian (dual numbers in the six directions).
+pub(crate) fn impact_with_jacobian(
+    model: &BipedModel,
+    x_minus: &StateVector,
+) -> Option<(StateVector, Matrix6)> {
+    use num_dual::{Derivative, DualSVec64};
+    let x_plus = model.impact(x_minus)?.x_plus;
+    let xd: SVector<DualSVec64<6>, 6> =
+        SVector::from_fn(|i, _| DualSVec64::<6>::from_re(x_minus[i]).derivative(i));
+    let xd_plus = model.impact(&xd)?.x_plus;
+    let mut jd = Matrix6::zeros();
+    for i in 0..6 {
+        if let Derivative(Some(g)) = &xd_plus[i].eps {
+            for j in 0..6 {
+                jd[(i, j)] = g[j];
+            }
+        }
+    }
+    Some((x_plus, jd))
+}
+
+/// The widening of the impact covariance for a contact sensed up to `contact_delay` late,
+/// plus the impact model's own velocity variance `impact_velocity_var` (module documentation):
+/// `(velocity, angle)` variances added to each coordinate.
+pub(crate) fn impact_widening(contact_delay: f64, impact_velocity_var: f64) -> (f64, f64) {
+    // A contact sensed up to `τ` late: the estimate crossed the impact map at the wrong
+    // instant, by an unknown `u τ` with `u` uniform in [0, 1]; its velocities are off by at
+    // most the accelerations' change times that, its angles by the velocity jump times it
+    // (variances `(bound τ)² / 3`).
+    let tau = contact_delay;
+    (
+        impact_velocity_var + (2.0 * JOINT_ACCELERATION_BOUND * tau).powi(2) / 3.0,
+        (IMPACT_VELOCITY_JUMP_BOUND * tau).powi(2) / 3.0,
+    )
 }
 
 impl EkfObserver {
@@ -362,49 +512,6 @@ impl EkfObserver {
         &self.p
     }
 
-    /// One RK4 step of the flow under the generalised torque `tau` and the exact Jacobian of
-    /// the step, `(φ_h(x), ∂φ_h/∂x)`.
-    fn rk4_with_jacobian(
-        &mut self,
-        x: &StateVector,
-        tau: &Vector3<f64>,
-        h: f64,
-    ) -> Option<(StateVector, Matrix6)> {
-        let model = &self.model;
-        let trig = &mut self.trig;
-        let (k1, j1) = model.flow_jacobian_cached(x, tau, trig)?;
-        let (k2, j2) = model.flow_jacobian_cached(&(x + k1 * (h / 2.0)), tau, trig)?;
-        let (k3, j3) = model.flow_jacobian_cached(&(x + k2 * (h / 2.0)), tau, trig)?;
-        let (k4, j4) = model.flow_jacobian_cached(&(x + k3 * h), tau, trig)?;
-        // K_i = ∂k_i/∂x by the chain rule through the stage points.
-        let kk1 = j1;
-        let kk2 = j2 + flow_jacobian_times(&j2, &kk1) * (h / 2.0);
-        let kk3 = j3 + flow_jacobian_times(&j3, &kk2) * (h / 2.0);
-        let kk4 = j4 + flow_jacobian_times(&j4, &kk3) * h;
-        let x_next = x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
-        let f = Matrix6::identity() + (kk1 + kk2 * 2.0 + kk3 * 2.0 + kk4) * (h / 6.0);
-        Some((x_next, f))
-    }
-
-    /// The process noise over `h` at the estimate `x` (module documentation).
-    fn process_noise(&mut self, x: &StateVector, h: f64) -> Option<Matrix6> {
-        let t = self.trig.get(&[x[3], x[4], x[5]]);
-        let [s1, s2, _] = t.s;
-        let [c1, c2, _] = t.c;
-        let d = self.model.mass_matrix_trig(c1 * c2 + s1 * s2, c1);
-        let dinv: Matrix3<f64> = spd3_inverse(&d)?;
-        let w = dinv * dinv * self.params.force_noise_density.powi(2);
-        let mut q = Matrix6::zeros();
-        q.fixed_view_mut::<3, 3>(0, 0).copy_from(&(w * h));
-        q.fixed_view_mut::<3, 3>(0, 3)
-            .copy_from(&(w * (h * h / 2.0)));
-        q.fixed_view_mut::<3, 3>(3, 0)
-            .copy_from(&(w * (h * h / 2.0)));
-        q.fixed_view_mut::<3, 3>(3, 3)
-            .copy_from(&(w * (h * h * h / 3.0)));
-        Some(q)
-    }
-
     /// Prediction of the estimate and its covariance over `h` under the held `torque`.
     fn predict(&mut self, torque: &Vector2<f64>, h: f64) -> Result<(), ObserverFault> {
         if h == 0.0 {
@@ -412,12 +519,16 @@ impl EkfObserver {
         }
         let tau = generalised(torque);
         let x = self.x_hat;
-        let (x_next, f) = self
-            .rk4_with_jacobian(&x, &tau, h)
+        let (x_next, f) = rk4_with_jacobian(&self.model, &mut self.trig, &x, &tau, h)
             .ok_or_else(|| fault("inertia matrix not positive definite at the estimate", &x))?;
-        let q = self
-            .process_noise(&x, h)
-            .ok_or_else(|| fault("inertia matrix not positive definite at the estimate", &x))?;
+        let q = process_noise(
+            &self.model,
+            &mut self.trig,
+            self.params.force_noise_density,
+            &x,
+            h,
+        )
+        .ok_or_else(|| fault("inertia matrix not positive definite at the estimate", &x))?;
         let mut p = f * self.p * f.transpose() + q;
         symmetrise(&mut p);
         self.x_hat = x_next;
@@ -434,48 +545,12 @@ impl EkfObserver {
         r: [f64; M],
         angle: [bool; M],
     ) -> Result<(), ObserverFault> {
-        let p = &self.p;
-        let mut s = SMatrix::<f64, M, M>::zeros();
-        let mut pht = SMatrix::<f64, 6, M>::zeros();
-        let mut nu = SVector::<f64, M>::zeros();
-        for a in 0..M {
-            for b in 0..M {
-                s[(a, b)] = p[(idx[a], idx[b])];
-            }
-            s[(a, a)] += r[a];
-            for i in 0..6 {
-                pht[(i, a)] = p[(i, idx[a])];
-            }
-            nu[a] = if angle[a] {
-                angle_diff(y[a], self.x_hat[idx[a]])
-            } else {
-                y[a] - self.x_hat[idx[a]]
-            };
-        }
-        let chol = s.cholesky().ok_or_else(|| {
+        joseph_update(&mut self.x_hat, &mut self.p, idx, y, r, angle).map_err(|()| {
             fault(
                 "innovation covariance H P Hᵀ + R not positive definite",
                 &self.x_hat,
             )
-        })?;
-        // K = P Hᵀ S⁻¹, solved as S Kᵀ = H P.
-        let k: SMatrix<f64, 6, M> = chol.solve(&pht.transpose()).transpose();
-        self.x_hat += k * nu;
-        // Joseph form (I - K H) P (I - K H)ᵀ + K R Kᵀ, multiplied in that order but with the
-        // selection H written out: A P = P - K (H P), then (A P) Aᵀ = A P - (A P Hᵀ) Kᵀ.
-        let ap = self.p - k * pht.transpose();
-        let mut aph = SMatrix::<f64, 6, M>::zeros();
-        for (c, &i) in idx.iter().enumerate() {
-            aph.set_column(c, &ap.column(i));
-        }
-        let mut kr = k;
-        for (c, &rc) in r.iter().enumerate() {
-            kr.column_mut(c).scale_mut(rc);
-        }
-        let mut p_new = ap - (aph - kr) * k.transpose();
-        symmetrise(&mut p_new);
-        self.p = p_new;
-        Ok(())
+        })
     }
 
     /// Non-finite estimate or covariance, or a variance that is not positive: a fault.
@@ -519,33 +594,38 @@ impl EkfObserver {
     /// The pseudo-measurement `0 = z_foot(q̂)` (Joseph form, scalar innovation), its Jacobian
     /// by dual numbers through the kinematics.
     fn correct_contact(&mut self, r: f64) -> Result<(), ObserverFault> {
-        use num_dual::{Derivative, DualSVec64};
-        let q: nalgebra::Vector3<DualSVec64<3>> = nalgebra::Vector3::from_fn(|i, _| {
-            DualSVec64::<3>::from_re(self.x_hat[3 + i]).derivative(i)
-        });
-        let z = self.model.kinematics(&q).swing_foot[1];
+        let (z, g) = foot_height_gradient(&self.model, &self.x_hat);
         let mut h = SVector::<f64, 6>::zeros();
-        if let Derivative(Some(g)) = &z.eps {
-            for i in 0..3 {
-                h[3 + i] = g[i];
-            }
-        }
-        let ph = self.p * h;
-        let s = h.dot(&ph) + r;
-        if !(s > 0.0 && s.is_finite()) {
-            return Err(fault(
-                "contact pseudo-measurement: innovation variance not positive",
-                &self.x_hat,
-            ));
-        }
-        let k = ph / s;
-        self.x_hat += k * (0.0 - z.re);
-        let a = Matrix6::identity() - k * h.transpose();
-        let mut p = a * self.p * a.transpose() + k * k.transpose() * r;
-        symmetrise(&mut p);
-        self.p = p;
-        Ok(())
+        h.fixed_rows_mut::<3>(3).copy_from(&g);
+        contact_update(&mut self.x_hat, &mut self.p, &h, z, r)
+            .map_err(|()| fault(CONTACT_VARIANCE_FAULT, &self.x_hat))
     }
+}
+
+pub(crate) const CONTACT_VARIANCE_FAULT: &str =
+    "contact pseudo-measurement: innovation variance not positive";
+
+/// The scalar Joseph update with the pseudo-measurement `0 = z` of gradient `h` and variance
+/// `r` (any state size `N`).
+pub(crate) fn contact_update<const N: usize>(
+    x: &mut SVector<f64, N>,
+    p: &mut SMatrix<f64, N, N>,
+    h: &SVector<f64, N>,
+    z: f64,
+    r: f64,
+) -> Result<(), ()> {
+    let ph = *p * h;
+    let s = h.dot(&ph) + r;
+    if !(s > 0.0 && s.is_finite()) {
+        return Err(());
+    }
+    let k = ph / s;
+    *x += k * (0.0 - z);
+    let a = SMatrix::<f64, N, N>::identity() - k * h.transpose();
+    let mut p_new = a * *p * a.transpose() + k * k.transpose() * r;
+    symmetrise(&mut p_new);
+    *p = p_new;
+    Ok(())
 }
 
 impl StateObserver for EkfObserver {
@@ -591,7 +671,6 @@ impl StateObserver for EkfObserver {
     }
 
     fn impact(&mut self, torque: &Vector2<f64>, dt: f64) -> Result<StateVector, ObserverFault> {
-        use num_dual::{Derivative, DualSVec64};
         self.predict(torque, dt)?;
         if let Some(r) = self.contact_height_var
             && self.measured
@@ -599,33 +678,15 @@ impl StateObserver for EkfObserver {
             self.correct_contact(r)?;
         }
         let x_minus = self.x_hat;
-        let singular = || fault("impact map singular at the estimate", &x_minus);
-        let x_plus = self.model.impact(&x_minus).ok_or_else(singular)?.x_plus;
-        // J_Δ: dual numbers in the six directions through the impact map.
-        let xd: SVector<DualSVec64<6>, 6> =
-            SVector::from_fn(|i, _| DualSVec64::<6>::from_re(x_minus[i]).derivative(i));
-        let xd_plus = self.model.impact(&xd).ok_or_else(singular)?.x_plus;
-        let mut jd = Matrix6::zeros();
-        for i in 0..6 {
-            if let Derivative(Some(g)) = &xd_plus[i].eps {
-                for j in 0..6 {
-                    jd[(i, j)] = g[j];
-                }
-            }
-        }
+        let (x_plus, jd) = impact_with_jacobian(&self.model, &x_minus)
+            .ok_or_else(|| fault("impact map singular at the estimate", &x_minus))?;
         let mut p = jd * self.p * jd.transpose();
-        let qv = self.params.impact_velocity_std.powi(2);
-        // A contact sensed up to `τ` late: the estimate crossed the impact map at the wrong
-        // instant, by an unknown `u τ` with `u` uniform in [0, 1]; its velocities are off by at
-        // most the accelerations' change times that, its angles by the velocity jump times it
-        // (variances `(bound τ)² / 3`).
-        let tau = self.noise.contact_delay;
-        let (qa, qd) = (
-            (IMPACT_VELOCITY_JUMP_BOUND * tau).powi(2) / 3.0,
-            (2.0 * JOINT_ACCELERATION_BOUND * tau).powi(2) / 3.0,
+        let (qd, qa) = impact_widening(
+            self.noise.contact_delay,
+            self.params.impact_velocity_std.powi(2),
         );
         for i in 0..3 {
-            p[(i, i)] += qv + qd;
+            p[(i, i)] += qd;
             p[(i + 3, i + 3)] += qa;
         }
         symmetrise(&mut p);
@@ -676,7 +737,7 @@ mod tests {
         let x = crate::State::from_paper([-1.2, 0.9, 0.3, -2.9, -2.5, -0.45]).to_vector();
         let tau = Vector3::new(12.0, -7.0, 0.0);
         let h = 1e-3;
-        let (xn, f) = o.rk4_with_jacobian(&x, &tau, h).unwrap();
+        let (xn, f) = rk4_with_jacobian(&o.model, &mut o.trig, &x, &tau, h).unwrap();
         type D = DualSVec64<6>;
         let xd: SVector<D, 6> = SVector::from_fn(|i, _| D::from_re(x[i]).derivative(i));
         let td = tau.map(D::from_re);

@@ -106,4 +106,4 @@ pub use high_gain::{HighGainObserver, HighGainParams, HighGainSingularity};
 pub use observability::ObservabilityMap;
 pub use registry::{OBSERVERS, ObserverEntry};
 pub use step_by_step::{StepByStepObserver, StepByStepParams};
-pub use twisting::{Singularity, TwistingObserver, TwistingParams};
+pub use twisting::{AdaptiveGains, Singularity, TwistingObserver, TwistingParams};

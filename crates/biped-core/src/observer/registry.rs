@@ -73,6 +73,7 @@ impl Eq for ObserverEntry {}
 /// Every observer of the three-link biped, in the order reports list them.
 pub static OBSERVERS: &[&ObserverEntry] = &[
     &super::twisting::ENTRY,
+    &super::twisting::ENTRY_ADAPTIVE,
     &super::step_by_step::ENTRY,
     &super::high_gain::ENTRY,
     &super::ekf::ENTRY,

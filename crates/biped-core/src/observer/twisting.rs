@@ -13,11 +13,13 @@ use super::common::{
     Discretization, GainError, impact_estimate, implicit_sign, positive, predict, twisting_gain,
     twisting_pair,
 };
+use super::ekf::{MEASUREMENT_VARIANCE_FLOOR, MeasurementNoise};
 use super::observability::{self, ObservabilityMap};
 use super::registry::{Measures, ObserverEntry};
 use super::{Measurement, ObserverDiagnostics, ObserverFault, StateObserver};
 use crate::robots::three_link::trig::TrigCache;
 use crate::robots::three_link::{BipedModel, StateVector};
+use crate::scenario::{Scenario, ScenarioError};
 use nalgebra::{SVector, Vector2};
 use serde::{Deserialize, Serialize};
 
@@ -75,6 +77,105 @@ pub struct TwistingParams {
     pub singularity: Singularity,
     /// Discretization of the sign terms.
     pub discretization: Discretization,
+    /// Adaptive scaling of the twisting gains to the measurement noise ([`AdaptiveGains`]);
+    /// absent: the paper's constant gains. The `smo-adaptive` estimator always adapts, with
+    /// these settings or their defaults.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub adaptive: Option<AdaptiveGains>,
+}
+
+/// The gain adaptation of Plestan, Shtessel, Brégeault & Poznyak, "New methodologies for
+/// adaptive sliding mode control", Int. J. Control 83(9), 2010, eq. (9) in its relative form:
+/// each twisting pair `(λ_m, λ_M)` is multiplied by a scale `k ∈ [min_scale, 1]` with
+/// `k̇ = k sign(|ē| - ε) / time_constant`, `ē` the measured-velocity error low-pass filtered
+/// over `time_constant`. The gain grows while the error is outside the accuracy band `ε` (the
+/// transient: the paper's gains) and shrinks while it is inside, towards the smallest gain that
+/// keeps it there, so that the injection stops amplifying the noise once the estimate has
+/// converged. `ε` is matched to the noise: one standard deviation of the velocity reading's
+/// error as the EKF models it ([`crate::observer::ekf::MeasurementNoise::from_sensor`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AdaptiveGains {
+    /// The accuracy band `ε` on `|δ̂̇ - δ̇|` (rad/s); absent: matched to the sensor.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub epsilon: Option<f64>,
+    /// Time constant of the scale's growth and decay and of the error filter (s).
+    pub time_constant: f64,
+    /// The smallest scale.
+    pub min_scale: f64,
+}
+
+impl Default for AdaptiveGains {
+    fn default() -> Self {
+        Self {
+            epsilon: None,
+            // A tenth of the paper's step (about 0.5 s): the gains come back within a fraction
+            // of a step when the error leaves its band.
+            time_constant: 0.05,
+            // λ_m = 0.1, λ_M = 0.5 on the paper's gains: with them (constant) observer 1
+            // started at the true state walks 20 steps on 4096-count encoders with
+            // differentiated velocities, and 10 times less falls (docs/decisions.md §22).
+            min_scale: 0.01,
+        }
+    }
+}
+
+impl AdaptiveGains {
+    fn validate(&self) -> Result<(), GainError> {
+        if let Some(e) = self.epsilon {
+            positive("adaptive.epsilon", e)?;
+        }
+        positive("adaptive.time_constant", self.time_constant)?;
+        positive("adaptive.min_scale", self.min_scale)?;
+        if self.min_scale > 1.0 {
+            return Err(GainError {
+                field: "adaptive.min_scale".into(),
+                value: self.min_scale,
+                reason: "must be <= 1 (the scale multiplies the paper's gains)".into(),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The adaptation's state for the two measured velocities.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Adaptation {
+    settings: AdaptiveGains,
+    /// `ε` (rad/s), resolved.
+    epsilon: f64,
+    /// Scales of `(λ_m2, λ_M2)` and `(λ_m4, λ_M4)`.
+    scale: [f64; 2],
+    /// Filtered `|e1|`, `|e3|` (rad/s).
+    filtered: [f64; 2],
+}
+
+impl Adaptation {
+    fn new(settings: AdaptiveGains, epsilon: f64) -> Self {
+        Self {
+            settings,
+            epsilon,
+            scale: [1.0; 2],
+            filtered: [0.0; 2],
+        }
+    }
+
+    /// Advances the scales by one sample with the velocity errors `e` and returns them.
+    fn advance(&mut self, e: [f64; 2], dt: f64) -> [f64; 2] {
+        let tc = self.settings.time_constant;
+        let a = (dt / tc).min(1.0);
+        let grow = (dt / tc).exp();
+        for i in 0..2 {
+            self.filtered[i] += a * (e[i].abs() - self.filtered[i]);
+            let k = if self.filtered[i] > self.epsilon {
+                self.scale[i] * grow
+            } else {
+                self.scale[i] / grow
+            };
+            self.scale[i] = k.clamp(self.settings.min_scale, 1.0);
+        }
+        self.scale
+    }
 }
 
 impl Default for TwistingParams {
@@ -88,6 +189,7 @@ impl Default for TwistingParams {
             lambda6: 1.0,
             singularity: Singularity::default(),
             discretization: Discretization::default(),
+            adaptive: None,
         }
     }
 }
@@ -99,6 +201,9 @@ impl TwistingParams {
         twisting_pair("lambda_m4", self.lambda_m4, "lambda_M4", self.lambda_big_m4)?;
         positive("lambda5", self.lambda5)?;
         positive("lambda6", self.lambda6)?;
+        if let Some(a) = &self.adaptive {
+            a.validate()?;
+        }
         match self.singularity {
             Singularity::Prop2 { threshold } => positive("singularity.threshold", threshold),
             Singularity::Prop3 { d_min } => positive("singularity.d_min", d_min),
@@ -115,14 +220,52 @@ pub static ENTRY: ObserverEntry = ObserverEntry {
     measures: Measures::JointAnglesAndVelocities,
     scenario: "paper-smo",
     section: "observer.smo",
-    build: |sc, x0| {
-        Ok(Box::new(TwistingObserver::new(
-            sc.biped()?,
-            sc.observer.smo,
-            *x0,
-        )?))
-    },
+    build: |sc, x0| build(sc, x0, false),
 };
+
+/// Observer 1 with its twisting gains adapted to the noise ([`AdaptiveGains`]): the paper's
+/// gains through the transient, shrinking once the velocity errors are within the sensor's
+/// accuracy band (issue 13, item 4d).
+pub static ENTRY_ADAPTIVE: ObserverEntry = ObserverEntry {
+    name: "smo-adaptive",
+    claim_id: "observer1_adaptive",
+    label: "observer 1, adaptive gains",
+    description: "observer 1 with the twisting gains adapted to the measurement noise \
+                  (Plestan, Shtessel, Bregeault & Poznyak 2010): the paper's gains in the \
+                  transient, smaller once the velocity error is within the sensor's accuracy",
+    measures: Measures::JointAnglesAndVelocities,
+    scenario: "paper-smo",
+    section: "observer.smo",
+    build: |sc, x0| build(sc, x0, true),
+};
+
+/// Observer 1 from a scenario; `adaptive` forces the gain adaptation on (`smo-adaptive`), which
+/// a scenario's `[observer.smo.adaptive]` also turns on for `smo`. An absent `ε` is matched to
+/// the scenario's sensor.
+fn build(
+    sc: &Scenario,
+    x0: &StateVector,
+    adaptive: bool,
+) -> Result<Box<dyn StateObserver>, ScenarioError> {
+    let mut params = sc.observer.smo;
+    if adaptive {
+        params.adaptive = Some(params.adaptive.unwrap_or_default());
+    }
+    if let Some(a) = &mut params.adaptive {
+        a.epsilon.get_or_insert_with(|| {
+            MeasurementNoise::from_sensor(
+                &sc.simulation.sensor,
+                sc.model.gear_ratio,
+                1.0 / sc.simulation.sample_rate,
+            )
+            .velocity
+            .sqrt()
+        });
+    }
+    let mut obs = TwistingObserver::new(sc.biped()?, params, *x0)?;
+    obs.adaptive_name = adaptive;
+    Ok(Box::new(obs))
+}
 
 /// Observer 1.
 #[derive(Clone, Debug)]
@@ -140,6 +283,10 @@ pub struct TwistingObserver {
     diag: ObserverDiagnostics,
     /// `sin_cos` of the estimate's angles, kept across samples (see [`TrigCache`]).
     trig: TrigCache,
+    /// The gain adaptation, when on.
+    adaptation: Option<Adaptation>,
+    /// Whether it was built as `smo-adaptive` (its name in outputs).
+    adaptive_name: bool,
 }
 
 impl TwistingObserver {
@@ -163,7 +310,18 @@ impl TwistingObserver {
                 ..Default::default()
             },
             trig: TrigCache::new(),
+            // `ε` given, or (no sensor is known here) the ideal sensor's floor; the registry's
+            // constructors match an absent `ε` to the scenario's sensor first.
+            adaptation: params.adaptive.map(|a| {
+                Adaptation::new(a, a.epsilon.unwrap_or(MEASUREMENT_VARIANCE_FLOOR.sqrt()))
+            }),
+            adaptive_name: false,
         })
+    }
+
+    /// The current scales of the two twisting pairs (1 without adaptation).
+    pub fn gain_scales(&self) -> [f64; 2] {
+        self.adaptation.map_or([1.0; 2], |a| a.scale)
     }
 
     /// The gains (validated when the observer was built).
@@ -182,6 +340,15 @@ impl TwistingObserver {
                 }
             }
             Singularity::Prop3 { d_min } => (det.abs() / d_min).min(1.0),
+        }
+    }
+
+    /// The scales of the twisting pairs at this sample: advanced by the velocity errors `e`
+    /// when adapting, else 1.
+    fn scales(&mut self, e: [f64; 2], dt: f64) -> [f64; 2] {
+        match &mut self.adaptation {
+            Some(a) => a.advance(e, dt),
+            None => [1.0; 2],
         }
     }
 
@@ -205,7 +372,11 @@ impl TwistingObserver {
 
 impl StateObserver for TwistingObserver {
     fn name(&self) -> &'static str {
-        ENTRY.name
+        if self.adaptive_name {
+            ENTRY_ADAPTIVE.name
+        } else {
+            ENTRY.name
+        }
     }
 
     fn uses_velocities(&self) -> bool {
@@ -248,8 +419,11 @@ impl StateObserver for TwistingObserver {
                 let e3 = ev.z[2] - lq[1];
                 let e5 = ev.z[4] - last.q_rel[0];
                 let e6 = ev.z[5] - last.q_rel[1];
-                let l2 = twisting_gain(e1, e1 - self.prev_err[0], p.lambda_m2, p.lambda_big_m2);
-                let l4 = twisting_gain(e3, e3 - self.prev_err[1], p.lambda_m4, p.lambda_big_m4);
+                let k = self.scales([e1, e3], dt);
+                let l2 =
+                    k[0] * twisting_gain(e1, e1 - self.prev_err[0], p.lambda_m2, p.lambda_big_m2);
+                let l4 =
+                    k[1] * twisting_gain(e3, e3 - self.prev_err[1], p.lambda_m4, p.lambda_big_m4);
                 let chi = SVector::<f64, 6>::from_column_slice(&[
                     0.0,
                     -l2 * e1.signum(),
@@ -278,8 +452,11 @@ impl StateObserver for TwistingObserver {
                 let e3 = ev.z[2] - y[1];
                 let e5 = ev.z[4] - y[2];
                 let e6 = ev.z[5] - y[3];
-                let l2 = twisting_gain(e1, e1 - self.prev_err[0], p.lambda_m2, p.lambda_big_m2);
-                let l4 = twisting_gain(e3, e3 - self.prev_err[1], p.lambda_m4, p.lambda_big_m4);
+                let k = self.scales([e1, e3], dt);
+                let l2 =
+                    k[0] * twisting_gain(e1, e1 - self.prev_err[0], p.lambda_m2, p.lambda_big_m2);
+                let l4 =
+                    k[1] * twisting_gain(e3, e3 - self.prev_err[1], p.lambda_m4, p.lambda_big_m4);
                 // Semi-implicit Euler of ż1 = z2: a correction h χ2 on z2 moves z1 by h² χ2
                 // within the same period; the multiplier is solved so that the new error is on
                 // the boundary or zero.
@@ -338,5 +515,8 @@ impl StateObserver for TwistingObserver {
             ..Default::default()
         };
         self.trig = TrigCache::new();
+        if let Some(a) = &mut self.adaptation {
+            *a = Adaptation::new(a.settings, a.epsilon);
+        }
     }
 }
