@@ -231,3 +231,71 @@ fn both_differentiators_are_deterministic_and_box_as_trait_objects() {
         .collect();
     assert_eq!(a, b);
 }
+
+/// The worst case the published bound is about, built: noise that makes two admissible signals
+/// read the same. `y_a = 0` and `y_b` a parabola of curvature `L` from `t0` (so `|ÿ| ≤ L` for
+/// both) until it reaches `2N` at `t*`, where `ẏ_b = 2√(N L)`; both are read as `y_b / 2`, an
+/// error of at most `N` for each. A causal differentiator sees one input and gives one output
+/// at `t*`, so on one of the two signals it is off by at least `√(N L)` (within the sampling of
+/// `t*`): no differentiator can beat that, and the best worst case `2√(2 N L) + L Δ / 2` is
+/// within `2√2` of it. The test checks that both differentiators reach the unavoidable error and
+/// stay within the factor already stated for the random case.
+#[test]
+fn noise_that_hides_a_signal_costs_every_differentiator_the_bounds_order() {
+    let dt = 1e-4;
+    for lipschitz in [10.0, 100.0] {
+        for grade in &GRADES[1..] {
+            let n = grade.noise_bound();
+            let settle = 0.5;
+            let ramp = (4.0 * n / lipschitz).sqrt();
+            let steps = ((settle + ramp) / dt).floor() as usize;
+            let t_star = steps as f64 * dt;
+            let y_b = |t: f64| {
+                let s = (t - settle).max(0.0);
+                0.5 * lipschitz * s * s
+            };
+            let rate_b = lipschitz * (t_star - settle);
+            let mut levant =
+                LevantDifferentiator::new(LevantParams::with_lipschitz(lipschitz)).unwrap();
+            let tau = FilteredBackwardDifference::optimal_time_constant(n, lipschitz, dt);
+            let mut filtered = FilteredBackwardDifference::new(FilteredBackwardDifferenceParams {
+                time_constant: tau,
+            })
+            .unwrap();
+            let mut out = [0.0; 2];
+            for k in 0..=steps {
+                let t = k as f64 * dt;
+                let reading = y_b(t) / 2.0;
+                // The reading is within N of both signals.
+                assert!(
+                    reading.abs() <= n * (1.0 + 1e-12)
+                        && (y_b(t) - reading).abs() <= n * (1.0 + 1e-12)
+                );
+                out[0] = levant.update(reading, dt).rate;
+                out[1] = filtered.update(reading, dt).rate;
+            }
+            // Unavoidable: max(|r - 0|, |r - ẏ_b|) >= ẏ_b / 2, and ẏ_b at the last sample is
+            // within one period's curvature of 2√(N L).
+            let floor = rate_b / 2.0;
+            assert!(rate_b >= 2.0 * (n * lipschitz).sqrt() - lipschitz * dt * 1.000_001);
+            let bound = optimal_worst_case_error(n, lipschitz, dt);
+            for (name, r) in ["levant", "filtered"].iter().zip(out) {
+                let worst = r.abs().max((r - rate_b).abs());
+                println!(
+                    "L = {lipschitz}, {}: {name} worst {worst:.3e} (floor {floor:.3e}, bound {bound:.3e})",
+                    grade.label
+                );
+                assert!(worst >= floor * (1.0 - 1e-12), "{name}: {worst} < {floor}");
+                assert!(
+                    worst <= LEVANT_FACTOR * bound,
+                    "{name}: {worst} > {LEVANT_FACTOR} x {bound}"
+                );
+            }
+            // The floor is the bound's order: within 2√2 of it, plus the sampling term.
+            assert!(
+                bound <= 2.0 * 2f64.sqrt() * 2.0 * floor + lipschitz * dt,
+                "{bound} vs {floor}"
+            );
+        }
+    }
+}

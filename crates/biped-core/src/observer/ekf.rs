@@ -586,8 +586,7 @@ impl EkfObserver {
     /// m/s moves in one sample period `h = 1 / sample_rate` (the contact is sensed up to one
     /// sample late).
     pub fn with_contact_geometry(mut self, ground_tolerance: f64, sample_rate: f64) -> Self {
-        let timing = 1.0 / sample_rate;
-        self.contact_height_var = Some((ground_tolerance.powi(2) + timing.powi(2)) / 3.0 + 1e-12);
+        self.contact_height_var = Some(contact_height_variance(ground_tolerance, sample_rate));
         self
     }
 
@@ -600,6 +599,13 @@ impl EkfObserver {
         contact_update(&mut self.x_hat, &mut self.p, &h, z, r)
             .map_err(|()| fault(CONTACT_VARIANCE_FAULT, &self.x_hat))
     }
+}
+
+/// The variance of the swing foot's height at a sensed contact (m²):
+/// [`EkfObserver::with_contact_geometry`].
+pub(crate) fn contact_height_variance(ground_tolerance: f64, sample_rate: f64) -> f64 {
+    let timing = 1.0 / sample_rate;
+    (ground_tolerance.powi(2) + timing.powi(2)) / 3.0 + 1e-12
 }
 
 pub(crate) const CONTACT_VARIANCE_FAULT: &str =

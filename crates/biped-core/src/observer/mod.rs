@@ -93,6 +93,7 @@ pub trait StateObserver<R: Robot = ThreeLinkBiped>: Send + Sync {
 
 pub mod common;
 pub mod ekf;
+pub mod ekf_bias;
 pub mod high_gain;
 pub mod lie;
 pub mod observability;
@@ -102,6 +103,7 @@ pub mod twisting;
 
 pub use common::{Discretization, GainError};
 pub use ekf::{EkfObserver, EkfParams};
+pub use ekf_bias::{EkfBiasObserver, EkfBiasParams};
 pub use high_gain::{HighGainObserver, HighGainParams, HighGainSingularity};
 pub use observability::ObservabilityMap;
 pub use registry::{OBSERVERS, ObserverEntry};

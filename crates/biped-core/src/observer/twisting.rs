@@ -520,3 +520,74 @@ impl StateObserver for TwistingObserver {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_gain_scale_shrinks_inside_the_band_and_grows_outside_it() {
+        let settings = AdaptiveGains {
+            epsilon: Some(1e-2),
+            time_constant: 0.05,
+            min_scale: 0.01,
+        };
+        let dt = 1e-4;
+        let mut a = Adaptation::new(settings, 1e-2);
+        // Outside the band from the start: the scale stays at the paper's gains (clamped at 1).
+        for _ in 0..1000 {
+            a.advance([1.0, -1.0], dt);
+        }
+        assert_eq!(a.scale, [1.0, 1.0]);
+        // Inside it: the filtered error decays below ε within a few time constants, then the
+        // scale falls like exp(-t / T) down to the floor, and stays there.
+        let mut a = Adaptation::new(settings, 1e-2);
+        let mut n_inside = 0usize;
+        for _ in 0..20_000 {
+            a.advance([1e-3, 1e-3], dt);
+            n_inside += 1;
+            let expected = (-(n_inside as f64) * dt / settings.time_constant)
+                .exp()
+                .max(settings.min_scale);
+            assert!(
+                (a.scale[0] - expected).abs() < 1e-9 * expected.max(1e-3),
+                "{} vs {expected} after {n_inside} samples",
+                a.scale[0]
+            );
+        }
+        assert_eq!(a.scale[0], settings.min_scale);
+        // The error leaves the band: the filter follows within about T and the scale grows
+        // back by e per time constant.
+        let mut grew = None;
+        for k in 1..=20_000 {
+            a.advance([0.1, 1e-3], dt);
+            if a.scale[0] >= 1.0 {
+                grew = Some(k as f64 * dt);
+                break;
+            }
+        }
+        let t = grew.expect("the scale returns to the paper's gains");
+        // ln(100) T = 0.23 s of growth, plus the filter's delay to cross ε (≈ 0.1 T).
+        assert!(t > 0.23 && t < 0.25, "{t}");
+        assert_eq!(a.scale[1], settings.min_scale);
+    }
+
+    #[test]
+    fn bad_adaptation_settings_name_the_field() {
+        let mut p = TwistingParams {
+            adaptive: Some(AdaptiveGains {
+                min_scale: 2.0,
+                ..Default::default()
+            }),
+            ..Default::default()
+        };
+        let e = p.validate().unwrap_err();
+        assert_eq!(e.field, "adaptive.min_scale");
+        assert!(e.to_string().contains("must be <= 1"), "{e}");
+        p.adaptive = Some(AdaptiveGains {
+            epsilon: Some(-1.0),
+            ..Default::default()
+        });
+        assert_eq!(p.validate().unwrap_err().field, "adaptive.epsilon");
+    }
+}
