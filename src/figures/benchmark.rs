@@ -60,7 +60,8 @@ where
     let cells = contact_cells(d);
     let (ne, ng) = (m.estimators.len(), m.grades.len());
     for (panel, &(friction, error)) in panels.iter().zip(&conds) {
-        let mut c = style::chart(
+        // The estimators' names need more room than numbers.
+        let mut c = style::chart_with_y_labels(
             panel,
             &format!(
                 "{friction} N·m friction, {} % model error",
@@ -68,6 +69,7 @@ where
             ),
             -0.5..ng as f64 - 0.5,
             -0.5..ne as f64 - 0.5,
+            104,
         )?;
         let grade = |v: &f64| {
             let i = v.round();
@@ -91,7 +93,9 @@ where
             .y_labels(ne)
             .x_label_formatter(&grade)
             .y_label_formatter(&est)
-            .label_style(style::tick_font())
+            .y_label_style(style::tick_font())
+            // Five grade names side by side: a smaller font keeps them apart.
+            .x_label_style((style::FAMILY, 12).into_font().color(&BLACK))
             .draw()?;
         for (gi, g) in m.grades.iter().enumerate() {
             for (ei, e) in m.estimators.iter().enumerate() {

@@ -189,11 +189,26 @@ pub fn chart<'a, DB: DrawingBackend, X: AsRangedCoord, Y: AsRangedCoord>(
 where
     DB::ErrorType: 'static,
 {
+    chart_with_y_labels(area, caption, x, y, 78)
+}
+
+/// [`chart`] with a wider (or narrower) area for the y tick labels (pixels): for names rather
+/// than numbers.
+pub fn chart_with_y_labels<'a, DB: DrawingBackend, X: AsRangedCoord, Y: AsRangedCoord>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: &str,
+    x: X,
+    y: Y,
+    y_label_area: u32,
+) -> Result<Chart<'a, DB, X::CoordDescType, Y::CoordDescType>>
+where
+    DB::ErrorType: 'static,
+{
     let mut b = ChartBuilder::on(area);
     b.margin(12)
         .margin_right(24)
         .x_label_area_size(52)
-        .y_label_area_size(78);
+        .y_label_area_size(y_label_area);
     if !caption.is_empty() {
         b.caption(caption, panel_font());
     }
