@@ -279,18 +279,11 @@ impl DecouplingController {
         let h0 = &self.h0;
         let (d, cq, g) = self.model.terms_cached(x, trig);
         let rhs = -cq - g;
-        let b = BipedModel::input_matrix();
-        let mut rhs4 = nalgebra::Matrix3::zeros();
-        for i in 0..3 {
-            rhs4[(i, 0)] = rhs[i];
-            rhs4[(i, 1)] = b[(i, 0)];
-            rhs4[(i, 2)] = b[(i, 1)];
-        }
-        let sol = crate::ad::spd3_inverse(&d)
-            .map(|dinv| dinv * rhs4)
-            .unwrap_or_else(|| nalgebra::Matrix3::repeat(f64::NAN));
-        let qdd = sol.column(0);
-        let dinv_b = sol.fixed_view::<3, 2>(0, 1);
+        // q̈ = D⁻¹ (-C q̇ - G), and D⁻¹ B is the first two columns of D⁻¹ (B selects δ1, δ2;
+        // the product D⁻¹ B would multiply by ones and add zeros, giving the same bits).
+        let dinv = crate::ad::spd3_inverse(&d).unwrap_or_else(|| nalgebra::Matrix3::repeat(f64::NAN));
+        let qdd = dinv * rhs;
+        let dinv_b = dinv.fixed_view::<3, 2>(0, 0);
         (self.output(x), h0 * qd, h0 * qdd, h0 * dinv_b)
     }
 

@@ -77,13 +77,30 @@ impl Tolerances {
     }
 }
 
-/// One accepted step with its dense-output polynomial.
+/// One accepted step, with what its dense-output polynomial is built from.
+///
+/// The polynomial's coefficients are formed only when the step is evaluated inside
+/// ([`Self::eval`], [`Self::polynomial`]): the sampled loop evaluates about one step in four
+/// thousand (those where the guard changes sign), and forming them at every step was about 4 %
+/// of the true-state loop's instructions. The coefficients are computed by the same formulas
+/// in the same order as when they were formed eagerly, so every value is bit for bit the same.
 #[derive(Clone, Copy, Debug)]
 pub struct DenseStep<S: OdeState> {
     /// Start time.
     pub t0: f64,
     /// Step size.
     pub h: f64,
+    y0: S,
+    y1: S,
+    k: [S; 6],
+}
+
+/// The fourth-order dense-output polynomial of one [`DenseStep`] (Hairer, Nørsett & Wanner,
+/// II.6, the `DOPRI5` continuous extension).
+#[derive(Clone, Copy, Debug)]
+pub struct DensePolynomial<S: OdeState> {
+    t0: f64,
+    h: f64,
     r1: S,
     r2: S,
     r3: S,
@@ -91,12 +108,38 @@ pub struct DenseStep<S: OdeState> {
     r5: S,
 }
 
-impl<S: OdeState> DenseStep<S> {
+impl<S: OdeState> DensePolynomial<S> {
     /// The state at time `t` in `[t0, t0 + h]` (fourth-order accurate).
     pub fn eval(&self, t: f64) -> S {
         let s = (t - self.t0) / self.h;
         let s1 = 1.0 - s;
         self.r1 + (self.r2 + (self.r3 + (self.r4 + self.r5 * s1) * s) * s1) * s
+    }
+}
+
+impl<S: OdeState> DenseStep<S> {
+    /// Its dense-output polynomial (form it once to evaluate the step at many times).
+    pub fn polynomial(&self) -> DensePolynomial<S> {
+        let h = self.h;
+        let [k1, k3, k4, k5, k6, k7] = self.k;
+        let r2 = self.y1 - self.y0;
+        let r3 = k1 * h - r2;
+        let r4 = r2 - k7 * h - r3;
+        let r5 = (k1 * D1 + k3 * D3 + k4 * D4 + k5 * D5 + k6 * D6 + k7 * D7) * h;
+        DensePolynomial {
+            t0: self.t0,
+            h,
+            r1: self.y0,
+            r2,
+            r3,
+            r4,
+            r5,
+        }
+    }
+
+    /// The state at time `t` in `[t0, t0 + h]` (fourth-order accurate).
+    pub fn eval(&self, t: f64) -> S {
+        self.polynomial().eval(t)
     }
 
     /// End time.
@@ -104,9 +147,10 @@ impl<S: OdeState> DenseStep<S> {
         self.t0 + self.h
     }
 
-    /// State at the end of the step.
+    /// State at the end of the step: the polynomial at `s = 1`, `y0 + (y1 - y0)` (which can
+    /// differ from the stage value `y1` in the last bit; kept so as to change no result).
     pub fn y1(&self) -> S {
-        self.r1 + self.r2
+        self.y0 + (self.y1 - self.y0)
     }
 }
 
@@ -238,10 +282,6 @@ impl<S: OdeState> Dopri5<S> {
             }
             let factor = growth_factor(err);
             if err <= 1.0 {
-                let r2 = y1 - y;
-                let r3 = k1 * h - r2;
-                let r4 = r2 - k7 * h - r3;
-                let r5 = (k1 * D1 + k3 * D3 + k4 * D4 + k5 * D5 + k6 * D6 + k7 * D7) * h;
                 // Keep the step the controller wants, not the one clipped by t_end.
                 if h >= self.h * 0.999 || factor < 1.0 {
                     self.h = h * factor;
@@ -250,11 +290,9 @@ impl<S: OdeState> Dopri5<S> {
                     DenseStep {
                         t0: t,
                         h,
-                        r1: y,
-                        r2,
-                        r3,
-                        r4,
-                        r5,
+                        y0: y,
+                        y1,
+                        k: [k1, k3, k4, k5, k6, k7],
                     },
                     k7,
                 ));

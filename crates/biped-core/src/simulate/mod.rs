@@ -11,7 +11,7 @@
 pub mod dopri;
 pub(crate) mod sensor;
 
-pub use dopri::{DenseStep, Dopri5, IntegrationFailure, Tolerances};
+pub use dopri::{DensePolynomial, DenseStep, Dopri5, IntegrationFailure, Tolerances};
 pub use sensor::{ContactSensing, Sensor, SensorConfig, VelocitySource};
 
 use crate::control::{ControlError, Controller};
@@ -726,8 +726,9 @@ impl<R: Robot> ClosedLoop<R> {
             // A guard on angles is 2π-periodic (wrapped): its jump of about 2π at the wrap is
             // not a crossing; one integrator step moves it far less than π.
             if g0 < 0.0 && g1 >= 0.0 && (a1 - a0).abs() < std::f64::consts::PI {
-                let ti = dopri::find_root(|s| event(&ds.eval(s)).1, ds.t0, ds.t1(), 1e-13);
-                let xm = ds.eval(ti);
+                let poly = ds.polynomial();
+                let ti = dopri::find_root(|s| event(&poly.eval(s)).1, ds.t0, ds.t1(), 1e-13);
+                let xm = poly.eval(ti);
                 if robot.is_foot_strike(&xm) {
                     return Integration::Impact { t: ti, x_minus: xm };
                 }

@@ -76,8 +76,9 @@ impl CompassGait {
             let x1 = ds.y1();
             let g1 = self.guard(&x1);
             if g0 < 0.0 && g1 >= 0.0 {
-                let ti = find_root(|s| self.guard(&ds.eval(s)), ds.t0, ds.t1(), EVENT_TIME_TOL);
-                let x_minus = ds.eval(ti);
+                let poly = ds.polynomial();
+                let ti = find_root(|s| self.guard(&poly.eval(s)), ds.t0, ds.t1(), EVENT_TIME_TOL);
+                let x_minus = poly.eval(ti);
                 let impact = self
                     .impact(&x_minus)
                     .ok_or(CompassGaitError::SingularImpact { t: ti })?;

@@ -35,6 +35,18 @@ pub struct BipedModel {
     gc: f64,
 }
 
+/// The torque-independent terms of the swing dynamics at one state (see
+/// [`BipedModel::flow_terms`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FlowTerms {
+    /// `D⁻¹`, `None` if `D` is not positive definite (never for valid parameters).
+    pub dinv: Option<Matrix3<f64>>,
+    /// `C(q, q̇) q̇`.
+    pub cq: Vector3<f64>,
+    /// `G(q)`.
+    pub g: Vector3<f64>,
+}
+
 /// Positions (m) in the world frame, x forward, z up, stance foot at the origin.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Kinematics<T: Scalar = f64> {
@@ -264,9 +276,31 @@ impl BipedModel {
         tau: &Vector3<f64>,
         trig: &mut super::trig::TrigCache,
     ) -> StateVector {
-        let (d, cq, g) = self.terms_cached(x, trig);
-        let qdd = spd3_inverse(&d)
-            .map(|dinv| dinv * (tau - cq - g))
+        let t = trig.get(&[x[3], x[4], x[5]]);
+        Self::flow_from_terms(x, tau, &self.flow_terms(x, &t))
+    }
+
+    /// What the vector field needs at `x` besides the torques, `D⁻¹`, `C q̇` and `G`, from the
+    /// angles' `sin` and `cos` `t`: the flow is affine in the torques (eq. 3, `f(x) + g(x) Γ`),
+    /// so these terms serve any torque at the same state ([`Self::flow_from_terms`]).
+    #[inline]
+    pub fn flow_terms(&self, x: &StateVector, t: &super::trig::AngleTrig) -> FlowTerms {
+        let (d, cq, g) = self.terms_trig(t.s, t.c, &Vector3::new(x[0], x[1], x[2]));
+        FlowTerms {
+            dinv: spd3_inverse(&d),
+            cq,
+            g,
+        }
+    }
+
+    /// The vector field `[D⁻¹ (τ - C q̇ - G); q̇]` at `x` for the generalised torques `tau`,
+    /// from the terms [`Self::flow_terms`] gave at `x`: the same operations in the same order
+    /// as [`Self::flow_cached`], so the same bits; `NaN` if `D` was not positive definite.
+    #[inline]
+    pub fn flow_from_terms(x: &StateVector, tau: &Vector3<f64>, terms: &FlowTerms) -> StateVector {
+        let qdd = terms
+            .dinv
+            .map(|dinv| dinv * (tau - terms.cq - terms.g))
             .unwrap_or_else(|| Vector3::repeat(f64::NAN));
         StateVector::from_column_slice(&[qdd[0], qdd[1], qdd[2], x[0], x[1], x[2]])
     }
@@ -432,6 +466,11 @@ impl BipedModel {
         trig: &mut super::trig::TrigCache,
     ) -> Kinematics<f64> {
         let t = trig.get(&[q[0], q[1], q[2]]);
+        self.kinematics_trig(&t)
+    }
+
+    /// [`Self::kinematics`] from the angles' `sin` and `cos`.
+    pub fn kinematics_trig(&self, t: &super::trig::AngleTrig) -> Kinematics<f64> {
         let [s1, s2, sp] = t.s;
         let [c1, c2, cp] = t.c;
         // unit(a) = (-sin a, cos a) for a = ψ + δ1, ψ + δ2, ψ by the addition formulas.

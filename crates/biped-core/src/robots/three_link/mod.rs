@@ -13,10 +13,10 @@ mod params;
 mod robot;
 pub mod trig;
 
-pub use dynamics::{BipedModel, Kinematics};
+pub use dynamics::{BipedModel, FlowTerms, Kinematics};
 pub use impact::{Gait, ImpactResult};
 pub use params::{BipedParams, ModelError};
-pub use robot::ThreeLinkBiped;
+pub use robot::{PlantCache, ThreeLinkBiped};
 
 use nalgebra::{SVector, Vector3};
 use serde::{Deserialize, Serialize};

@@ -2,8 +2,8 @@
 //! [`BipedModel`] with its gait's guard, seen by the simulator through [`Robot`] and by the
 //! shared physics harness through [`SwingDynamics`].
 
-use super::trig::TrigCache;
-use super::{BipedModel, Gait, STATE_NAMES, StateVector};
+use super::trig::{AngleTrig, TrigCache};
+use super::{BipedModel, FlowTerms, Gait, STATE_NAMES, StateVector};
 use crate::Scalar;
 use crate::robots::{Friction, Impact, Landmarks, Pose, Robot, SwingDynamics, wrap_angle};
 use nalgebra::{Matrix3, SMatrix, Vector2, Vector3};
@@ -30,6 +30,86 @@ impl ThreeLinkBiped {
     /// The gait: the guard's step angle and the torso set point the controller holds.
     pub fn gait(&self) -> &Gait {
         &self.gait
+    }
+}
+
+/// What the plant keeps between evaluations of its vector field: the `sin_cos` cache and the
+/// torque-independent terms of the last evaluation with its state.
+///
+/// The flow is affine in the torques, `f(x) + g(x) Γ` (eq. 3). In the sampled loop the last
+/// stage of one Dormand-Prince step and the first derivative of the next sample are taken at
+/// the same state with different torques; with `D⁻¹`, `C q̇` and `G` kept, the second costs a
+/// 3×3 matrix-vector product instead of a model evaluation, and the step's pose reuses the
+/// stage's `sin_cos`. The state is compared bit for bit, and the reused terms are the ones a
+/// new evaluation at that state returns (the same cache anchor: nothing between the two
+/// calls moves it), so every result is the same to the bit (the closed loop's outputs are
+/// compared byte for byte in the tests).
+#[derive(Clone, Debug, Default)]
+pub struct PlantCache {
+    trig: TrigCache,
+    /// Whether `last` holds an evaluation (a plain flag and fields written in place: an
+    /// `Option` of the struct was moved by `memcpy` at every evaluation, which cost more than
+    /// the reuse saved).
+    valid: bool,
+    last: LastFlow,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct LastFlow {
+    x: StateVector,
+    trig: AngleTrig,
+    terms: FlowTerms,
+}
+
+impl Default for LastFlow {
+    fn default() -> Self {
+        Self {
+            x: StateVector::zeros(),
+            trig: AngleTrig {
+                s: [0.0; 3],
+                c: [0.0; 3],
+            },
+            terms: FlowTerms {
+                dinv: None,
+                cq: nalgebra::Vector3::zeros(),
+                g: nalgebra::Vector3::zeros(),
+            },
+        }
+    }
+}
+
+/// `a` and `b` equal bit for bit (`-0.0` differs from `0.0`, a `NaN` from nothing).
+#[inline]
+fn same_bits(a: &[f64], b: &[f64]) -> bool {
+    a.iter().zip(b).all(|(u, v)| u.to_bits() == v.to_bits())
+}
+
+impl PlantCache {
+    /// An empty cache.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// `D⁻¹`, `C q̇`, `G` at `x` (kept for the next call at the same state).
+    #[inline]
+    fn terms(&mut self, model: &BipedModel, x: &StateVector) -> &FlowTerms {
+        if !(self.valid && same_bits(self.last.x.as_slice(), x.as_slice())) {
+            let t = self.trig.get(&[x[3], x[4], x[5]]);
+            self.last.terms = model.flow_terms(x, &t);
+            self.last.trig = t;
+            self.last.x = *x;
+            self.valid = true;
+        }
+        &self.last.terms
+    }
+
+    /// `sin` and `cos` of the angles of `x`.
+    #[inline]
+    fn trig(&mut self, x: &StateVector) -> AngleTrig {
+        if self.valid && same_bits(&self.last.x.as_slice()[3..6], &x.as_slice()[3..6]) {
+            return self.last.trig;
+        }
+        self.trig.get(&[x[3], x[4], x[5]])
     }
 }
 
@@ -72,7 +152,7 @@ impl SwingDynamics<3, 2> for ThreeLinkBiped {
 impl Robot for ThreeLinkBiped {
     type State = StateVector;
     type Torque = Vector2<f64>;
-    type Cache = TrigCache;
+    type Cache = PlantCache;
 
     fn name(&self) -> &'static str {
         "three-link"
@@ -96,7 +176,7 @@ impl Robot for ThreeLinkBiped {
         x: &StateVector,
         torque: &Vector2<f64>,
         friction: Friction,
-        cache: &mut TrigCache,
+        cache: &mut PlantCache,
     ) -> StateVector {
         let mut tau = Vector3::new(torque[0], torque[1], 0.0);
         // Eq. (47): Coulomb friction opposes the relative joint velocities (one test for the
@@ -105,7 +185,7 @@ impl Robot for ThreeLinkBiped {
             tau[0] += friction.torque_at(x[0]);
             tau[1] += friction.torque_at(x[1]);
         }
-        self.model.flow_cached(x, &tau, cache)
+        BipedModel::flow_from_terms(x, &tau, cache.terms(&self.model, x))
     }
 
     /// `γ = δ2 + ψ - (δ2f + ψ_d)`, wrapped into `[-π, π)`: the swing leg's absolute angle is
@@ -131,10 +211,8 @@ impl Robot for ThreeLinkBiped {
     }
 
     #[inline]
-    fn pose(&self, x: &StateVector, cache: &mut TrigCache) -> Pose {
-        let k = self
-            .model
-            .kinematics_cached(&Vector3::new(x[3], x[4], x[5]), cache);
+    fn pose(&self, x: &StateVector, cache: &mut PlantCache) -> Pose {
+        let k = self.model.kinematics_trig(&cache.trig(x));
         Pose {
             hip_height: k.hip[1],
             swing_foot_height: k.swing_foot[1],
