@@ -198,7 +198,7 @@ const TRAJECTORY_HEADER: [&str; 9] = [
 ];
 
 fn trajectory_row(robot: &CompassGait, s: &Sample<CompassState, Torque>) -> Vec<f64> {
-    let pose = robot.pose(&s.x, &mut ());
+    let pose = robot.pose(&s.x, &mut Default::default());
     let mut r = vec![s.t, s.step as f64];
     r.extend_from_slice(s.x.as_slice());
     r.extend([

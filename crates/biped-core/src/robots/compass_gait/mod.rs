@@ -39,6 +39,7 @@ mod robot;
 mod step;
 
 pub use impact::CompassImpact;
+pub use robot::CompassCache;
 pub use params::{CompassGaitError, CompassGaitParams};
 pub use step::{MAX_STEP_DURATION, PassiveStep};
 
@@ -65,6 +66,8 @@ pub struct CompassGait {
     g_st: f64,
     /// `m b g`, the swing-leg gravity torque amplitude.
     g_sw: f64,
+    /// `(sin γ, cos γ)` of the slope.
+    slope_sin_cos: (f64, f64),
 }
 
 /// Positions (m) in the world frame (`x` forward and horizontal, `z` up, stance foot at the
@@ -136,6 +139,7 @@ impl CompassGait {
             mlb: m * l * b,
             g_st: (mh * l + m * (a + l)) * g,
             g_sw: m * b * g,
+            slope_sin_cos: p.slope.sin_cos(),
             params,
         })
     }
@@ -218,6 +222,48 @@ impl CompassGait {
             .acceleration(&q, &qd, tau)
             .unwrap_or_else(|| Vector2::repeat(T::c(f64::NAN)));
         CompassState::new(qdd[0], qdd[1], qd[0], qd[1])
+    }
+
+    /// The passive vector field [`Self::drift`] from the legs' `sin` and `cos` `t` (of
+    /// `[θ_st, θ_sw]`, e.g. from a [`TrigCache`](crate::robots::three_link::trig::TrigCache)):
+    /// `sin` and `cos` of `θ_st - θ_sw` by the addition formulas, then the same operations as
+    /// [`Self::acceleration`] (equal to it up to rounding; the closed loop's hot path: four
+    /// library calls per evaluation were half of the walk's instructions).
+    pub fn drift_trig(
+        &self,
+        x: &CompassState,
+        t: &crate::robots::three_link::trig::AngleTrig<2>,
+    ) -> CompassState {
+        let ([s_st, s_sw], [c_st, c_sw]) = (t.s, t.c);
+        let c_d = c_st * c_sw + s_st * s_sw;
+        let s_d = s_st * c_sw - c_st * s_sw;
+        let d12 = -c_d * self.mlb;
+        let s = s_d * self.mlb;
+        let rhs = [
+            s * x[1] * x[1] + s_st * self.g_st,
+            -(s * x[0] * x[0]) - s_sw * self.g_sw,
+        ];
+        let det = self.d11 * self.d22 - d12 * d12;
+        if !(det > 0.0 && det.is_finite()) {
+            return CompassState::repeat(f64::NAN);
+        }
+        let r = det.recip();
+        CompassState::new(
+            (self.d22 * rhs[0] - d12 * rhs[1]) * r,
+            (self.d11 * rhs[1] - d12 * rhs[0]) * r,
+            x[0],
+            x[1],
+        )
+    }
+
+    /// Hip height and swing foot height above the ramp (m) from the legs' `sin` and `cos`
+    /// ([`Self::hip_height`], [`Self::swing_foot_height`] by the addition formulas).
+    pub fn heights_trig(&self, t: &crate::robots::three_link::trig::AngleTrig<2>) -> (f64, f64) {
+        let (sg, cg) = self.slope_sin_cos;
+        let l = self.params.length_leg;
+        let c_st = t.c[0] * cg + t.s[0] * sg;
+        let c_sw = t.c[1] * cg + t.s[1] * sg;
+        (c_st * l, (c_st - c_sw) * l)
     }
 
     /// The passive vector field, [`Self::flow`] with `tau = 0`.
@@ -371,6 +417,40 @@ impl CompassGait {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn cached_trig_flow_and_heights_equal_the_library_ones_to_rounding() {
+        use crate::robots::three_link::trig::TrigCache;
+        for m in [
+            CompassGait::drake(),
+            CompassGait::new(CompassGaitParams {
+                mass_hip: 8.0,
+                mass_leg: 4.0,
+                length_leg: 0.9,
+                center_of_mass_leg: 0.35,
+                gravity: 9.81,
+                slope: 0.04,
+            })
+            .unwrap(),
+        ] {
+            let mut cache = TrigCache::<2>::new();
+            for k in 0..400 {
+                let u = k as f64 * 0.01;
+                let x = CompassState::new(1.5 * u.sin(), -2.0 * u.cos(), 0.3 * u.sin(), -0.3 * u.cos());
+                let exact = m.drift(&x);
+                let t = cache.get(&[x[2], x[3]]);
+                let fast = m.drift_trig(&x, &t);
+                for i in 0..4 {
+                    let scale = exact[i].abs().max(1.0);
+                    assert!((fast[i] - exact[i]).abs() <= 1e-14 * scale, "{k} {i}: {fast} {exact}");
+                }
+                let q = Vector2::new(x[2], x[3]);
+                let (hip, foot) = m.heights_trig(&t);
+                assert!((hip - m.hip_height(&q)).abs() < 1e-15);
+                assert!((foot - m.swing_foot_height(&q)).abs() < 1e-15);
+            }
+        }
+    }
     use crate::simulate::{Dopri5, Tolerances};
     use num_dual::{Dual64, DualSVec64, jacobian};
 

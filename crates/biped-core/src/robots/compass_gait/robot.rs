@@ -3,6 +3,7 @@
 //! through [`SwingDynamics`].
 
 use super::{CompassGait, CompassState, STATE_NAMES};
+use crate::robots::three_link::trig::TrigCache;
 use crate::Scalar;
 use crate::robots::{Friction, Impact, Landmarks, Pose, Robot, SwingDynamics, wrap_angle};
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
@@ -48,10 +49,20 @@ impl SwingDynamics<2, 0> for CompassGait {
     }
 }
 
+/// What the compass gait keeps between evaluations: a `sin_cos` cache of the two leg angles
+/// (the stages of an integrator step are a fraction of a millisecond apart) and the last
+/// evaluation of its passive vector field with its state (the last stage of one step and the
+/// first derivative of the next sample are taken at the same state; compared bit for bit).
+#[derive(Clone, Debug, Default)]
+pub struct CompassCache {
+    trig: TrigCache<2>,
+    last: Option<(CompassState, CompassState)>,
+}
+
 impl Robot for CompassGait {
     type State = CompassState;
     type Torque = SVector<f64, 0>;
-    type Cache = ();
+    type Cache = CompassCache;
 
     fn name(&self) -> &'static str {
         "compass-gait"
@@ -77,9 +88,16 @@ impl Robot for CompassGait {
         x: &CompassState,
         _torque: &SVector<f64, 0>,
         _friction: Friction,
-        _cache: &mut (),
+        cache: &mut CompassCache,
     ) -> CompassState {
-        self.drift(x)
+        if let Some((x0, f0)) = &cache.last
+            && x0.iter().zip(x.iter()).all(|(a, b)| a.to_bits() == b.to_bits())
+        {
+            return *f0;
+        }
+        let f = self.drift_trig(x, &cache.trig.get(&[x[2], x[3]]));
+        cache.last = Some((*x, f));
+        f
     }
 
     fn guard(&self, x: &CompassState) -> f64 {
@@ -101,17 +119,30 @@ impl Robot for CompassGait {
     }
 
     /// Heights above the ramp and the step length along it.
-    fn pose(&self, x: &CompassState, _cache: &mut ()) -> Pose {
+    fn pose(&self, x: &CompassState, cache: &mut CompassCache) -> Pose {
         let q = Vector2::new(x[2], x[3]);
+        let (hip_height, swing_foot_height) = self.heights_trig(&cache.trig.get(&[x[2], x[3]]));
         Pose {
-            hip_height: self.hip_height(&q),
-            swing_foot_height: self.swing_foot_height(&q),
+            hip_height,
+            swing_foot_height,
             step_length: self.step_length(&q),
         }
     }
 
-    fn fall(&self, x: &CompassState, _pose: &Pose) -> Option<String> {
-        CompassGait::fall(self, x)
+    /// [`CompassGait::fall`] with the hip height of `pose`, and the stance leg past horizontal
+    /// written as `|wrap(θ_st)| ≥ π/2` (no cosine).
+    fn fall(&self, x: &CompassState, pose: &Pose) -> Option<String> {
+        if !x.iter().all(|v| v.is_finite()) || pose.hip_height < 0.5 * self.params().length_leg
+        {
+            return CompassGait::fall(self, x);
+        }
+        if wrap_angle(x[2]).abs() >= std::f64::consts::FRAC_PI_2 {
+            return Some(format!(
+                "stance leg angle {:.4} rad (modulo 2 pi) at or past horizontal",
+                wrap_angle(x[2])
+            ));
+        }
+        None
     }
 
     fn energy(&self, x: &CompassState) -> f64 {

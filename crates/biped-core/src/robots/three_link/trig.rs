@@ -10,23 +10,24 @@
 //! `sin_cos` by rounding only (a test bounds the difference by 2 units of `f64::EPSILON`); which anchor is used depends only on
 //! the sequence of angles asked for, so results stay deterministic.
 
-/// `sin` and `cos` of `[δ1, δ2, ψ]`.
+/// `sin` and `cos` of `N` angles (`[δ1, δ2, ψ]` for the three-link biped, `[θ_st, θ_sw]`
+/// for the compass gait).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct AngleTrig {
-    /// `[sin δ1, sin δ2, sin ψ]`.
-    pub s: [f64; 3],
-    /// `[cos δ1, cos δ2, cos ψ]`.
-    pub c: [f64; 3],
+pub struct AngleTrig<const N: usize = 3> {
+    /// The sines (`[sin δ1, sin δ2, sin ψ]`).
+    pub s: [f64; N],
+    /// The cosines (`[cos δ1, cos δ2, cos ψ]`).
+    pub c: [f64; N],
 }
 
-impl AngleTrig {
+impl<const N: usize> AngleTrig<N> {
     /// Exactly (the library's `sin_cos`).
-    pub fn of(q: &[f64; 3]) -> Self {
+    pub fn of(q: &[f64; N]) -> Self {
         let mut t = Self {
-            s: [0.0; 3],
-            c: [0.0; 3],
+            s: [0.0; N],
+            c: [0.0; N],
         };
-        for i in 0..3 {
+        for i in 0..N {
             (t.s[i], t.c[i]) = q[i].sin_cos();
         }
         t
@@ -36,26 +37,32 @@ impl AngleTrig {
 /// Largest offset from the anchor served by the series.
 const REACH: f64 = 1.0 / 64.0;
 
-/// `sin_cos` of joint angles, served from the last exactly evaluated anchor while every angle is
-/// within `1/64` rad of it (re-anchored otherwise). Start a new cache for each run.
-#[derive(Clone, Debug, Default)]
-pub struct TrigCache {
-    anchor: Option<([f64; 3], AngleTrig)>,
+/// `sin_cos` of `N` joint angles, served from the last exactly evaluated anchor while every
+/// angle is within `1/64` rad of it (re-anchored otherwise). Start a new cache for each run.
+#[derive(Clone, Debug)]
+pub struct TrigCache<const N: usize = 3> {
+    anchor: Option<([f64; N], AngleTrig<N>)>,
 }
 
-impl TrigCache {
+impl<const N: usize> Default for TrigCache<N> {
+    fn default() -> Self {
+        Self { anchor: None }
+    }
+}
+
+impl<const N: usize> TrigCache<N> {
     /// An empty cache (the first request is evaluated exactly).
     pub fn new() -> Self {
         Self::default()
     }
 
     /// `sin` and `cos` of `q`.
-    pub fn get(&mut self, q: &[f64; 3]) -> AngleTrig {
+    pub fn get(&mut self, q: &[f64; N]) -> AngleTrig<N> {
         if let Some((q0, t0)) = &self.anchor {
-            let d = [q[0] - q0[0], q[1] - q0[1], q[2] - q0[2]];
+            let d: [f64; N] = std::array::from_fn(|i| q[i] - q0[i]);
             if d.iter().all(|v| v.abs() <= REACH) {
                 let mut t = *t0;
-                for i in 0..3 {
+                for i in 0..N {
                     let (sd, cm1) = small_sin_cos_m1(d[i]);
                     t.s[i] = t0.s[i] + (t0.s[i] * cm1 + t0.c[i] * sd);
                     t.c[i] = t0.c[i] + (t0.c[i] * cm1 - t0.s[i] * sd);
