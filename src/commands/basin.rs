@@ -197,11 +197,13 @@ fn sweep(
     };
     // The cycle's θ̇1* is only needed to judge the points: find it while they walk (it is not
     // checkpointed: one deterministic walk, found again on resume).
+    let started = std::time::Instant::now();
     let (cycle, walked) = rayon::join(
         || basin::cycle_thetadot1(sc),
         || basin::walk_grid(sc, kind, grid, &todo, &on_point),
     );
     bar.finish_and_clear();
+    super::report_rate("basin", todo.len(), started.elapsed());
     let cycle = cycle?.unwrap_or(f64::NAN);
     for w in walked? {
         done.insert(w.index, w);

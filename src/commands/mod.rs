@@ -56,6 +56,21 @@ fn check_out_dir(dir: &Path) -> Result<()> {
 /// its result no longer fits comfortably in memory.
 pub const MAX_GRID_POINTS: usize = 10_000_000;
 
+/// Prints how fast a sweep went to stderr (`<what>: N points in T s, R points/s on K
+/// threads`): a measurement of this machine, so never part of the sweep's output files or its
+/// stdout, which stay the same bytes on any machine and thread count.
+pub(crate) fn report_rate(what: &str, points: usize, elapsed: std::time::Duration) {
+    if points == 0 {
+        return;
+    }
+    let s = elapsed.as_secs_f64();
+    eprintln!(
+        "{what}: {points} points in {s:.2} s, {:.1} points/s on {} threads",
+        points as f64 / s.max(1e-9),
+        rayon::current_num_threads()
+    );
+}
+
 /// Parses `--grid` as `N1xN2x..` with one size per axis of `axes` (e.g. `["NPSI", "NDPSI",
 /// "NTHETA"]`), each >= 1, their product at most [`MAX_GRID_POINTS`], computed without
 /// overflow (a product that wraps around would otherwise pass as a small grid).

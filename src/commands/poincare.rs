@@ -112,8 +112,10 @@ fn sweep(
             c.append(i, p);
         }
     };
+    let started = std::time::Instant::now();
     let new =
         poincare::lambda_points(sc, kind, (o.from, o.to, o.points), errors, &todo, &on_point)?;
+    super::report_rate("poincare", todo.len(), started.elapsed());
     done.extend(todo.into_iter().zip(new));
     let pts = done.into_values().collect();
     Ok(poincare::lambda_map_of_points(sc, kind, pts, errors)?)

@@ -9,6 +9,7 @@ mod common;
 
 use biped_core::control::{DecouplingController, generalised};
 use biped_core::observer::ekf::{EkfObserver, MeasurementNoise};
+use biped_core::observer::high_gain::HighGainObserver;
 use biped_core::observer::observability::{self, ObservabilityMap};
 use biped_core::observer::{Discretization, StateObserver, StepByStepObserver, TwistingObserver};
 use biped_core::robots::three_link::trig::TrigCache;
@@ -155,7 +156,55 @@ fn observer_benches(c: &mut Criterion) {
     let mut r = ekf_replay();
     g.bench_function("ekf", |b| b.iter(|| r.update()));
     assert_eq!(r.faults, 0, "ekf");
+    // The EKF with the impact geometry (its pseudo-measurement acts at impacts only; the
+    // samples are the EKF's, on a step of its own loop).
+    let mut r = ekf_geometry_replay();
+    g.bench_function("ekf_geometry", |b| b.iter(|| r.update()));
+    assert_eq!(r.faults, 0, "ekf_geometry");
+    // The high-gain observer on Φ33, on a step of its own loop.
+    let mut r = high_gain_replay();
+    g.bench_function("high_gain", |b| b.iter(|| r.update()));
+    assert_eq!(r.faults, 0, "high_gain");
     g.finish();
+}
+
+/// A replay of a settled step of the loop of the registry's observer `entry`, with the
+/// observer `build` makes from the step's scenario and initial estimate, checked to reproduce
+/// the loop's estimate.
+fn replay_of<O: StateObserver + Clone>(
+    entry: &'static biped_core::observer::registry::ObserverEntry,
+    build: impl Fn(&Scenario, biped_core::robots::three_link::StateVector) -> O,
+) -> Replay<O> {
+    let kind = FeedbackKind::Observer(entry);
+    let (sc, step) = recorded(scenario_for(kind), kind);
+    let x0 = State::from_paper(sc.initial.estimate).to_vector();
+    let mut r = Replay::new(build(&sc, x0), &sc, &step);
+    let end = r.run_once();
+    assert!(
+        max_abs_diff(&end, step.x_hat.last().unwrap()) < 1e-9,
+        "{} replay",
+        entry.name
+    );
+    r
+}
+
+fn ekf_geometry_replay() -> Replay<EkfObserver> {
+    replay_of(&biped_core::observer::ekf::ENTRY_GEOMETRY, |sc, x0| {
+        let noise = MeasurementNoise::from_sensor(
+            &sc.simulation.sensor,
+            sc.model.gear_ratio,
+            1.0 / sc.simulation.sample_rate,
+        );
+        EkfObserver::new(sc.biped().unwrap(), sc.observer.ekf, noise, x0)
+            .unwrap()
+            .with_contact_geometry(sc.simulation.ground_tolerance, sc.simulation.sample_rate)
+    })
+}
+
+fn high_gain_replay() -> Replay<HighGainObserver> {
+    replay_of(&biped_core::observer::high_gain::ENTRY, |sc, x0| {
+        HighGainObserver::new(sc.biped().unwrap(), sc.observer.high_gain, x0).unwrap()
+    })
 }
 
 /// The EKF replaying a settled step of its own closed loop, checked to reproduce it.
@@ -212,6 +261,22 @@ fn per_sample_benches(c: &mut Criterion) {
     let mut r = ekf_replay();
     let mut trig = TrigCache::new();
     g.bench_function("controller+ekf", |b| {
+        b.iter(|| {
+            r.update();
+            ctl.torque_cached(&r.obs.estimate(), &mut trig)
+        })
+    });
+    let mut r = ekf_geometry_replay();
+    let mut trig = TrigCache::new();
+    g.bench_function("controller+ekf_geometry", |b| {
+        b.iter(|| {
+            r.update();
+            ctl.torque_cached(&r.obs.estimate(), &mut trig)
+        })
+    });
+    let mut r = high_gain_replay();
+    let mut trig = TrigCache::new();
+    g.bench_function("controller+high_gain", |b| {
         b.iter(|| {
             r.update();
             ctl.torque_cached(&r.obs.estimate(), &mut trig)
