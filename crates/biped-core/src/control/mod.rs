@@ -281,7 +281,8 @@ impl DecouplingController {
         let rhs = -cq - g;
         // q̈ = D⁻¹ (-C q̇ - G), and D⁻¹ B is the first two columns of D⁻¹ (B selects δ1, δ2;
         // the product D⁻¹ B would multiply by ones and add zeros, giving the same bits).
-        let dinv = crate::ad::spd3_inverse(&d).unwrap_or_else(|| nalgebra::Matrix3::repeat(f64::NAN));
+        let dinv =
+            crate::ad::spd3_inverse(&d).unwrap_or_else(|| nalgebra::Matrix3::repeat(f64::NAN));
         let qdd = dinv * rhs;
         let dinv_b = dinv.fixed_view::<3, 2>(0, 0);
         (self.output(x), h0 * qd, h0 * qdd, h0 * dinv_b)

@@ -421,6 +421,23 @@ mod tests {
     }
 
     #[test]
+    fn dense_polynomial_starts_at_the_step_start_and_ends_at_its_end() {
+        let mut f = |_t: f64, y: &Vector2<f64>| Vector2::new(y[1], -y[0] * (1.0 + y[0] * y[0]));
+        let mut ig = Dopri5::<Vector2<f64>>::new(Tolerances::default(), 0.05);
+        let (mut t, mut y) = (0.0, Vector2::new(0.3, 1.1));
+        let mut k = f(t, &y);
+        for _ in 0..50 {
+            let (ds, k1) = ig.step(&mut f, t, &y, &k, 10.0).unwrap();
+            let p = ds.polynomial();
+            // (t1 - t0) / h is 1 up to rounding.
+            assert!((p.eval(ds.t1()) - ds.y1()).norm() <= 1e-15 * ds.y1().norm());
+            assert_eq!(ds.eval(ds.t1()), p.eval(ds.t1()));
+            assert_eq!(p.eval(ds.t0), y);
+            (t, y, k) = (ds.t1(), ds.y1(), k1);
+        }
+    }
+
+    #[test]
     fn illinois_finds_root() {
         let r = find_root(|x| x * x - 2.0, 0.0, 2.0, 1e-14);
         assert!((r - 2f64.sqrt()).abs() < 1e-12);

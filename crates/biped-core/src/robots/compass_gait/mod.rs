@@ -39,8 +39,8 @@ mod robot;
 mod step;
 
 pub use impact::CompassImpact;
-pub use robot::CompassCache;
 pub use params::{CompassGaitError, CompassGaitParams};
+pub use robot::CompassCache;
 pub use step::{MAX_STEP_DURATION, PassiveStep};
 
 use crate::ad::Scalar;
@@ -436,13 +436,17 @@ mod tests {
             let mut cache = TrigCache::<2>::new();
             for k in 0..400 {
                 let u = k as f64 * 0.01;
-                let x = CompassState::new(1.5 * u.sin(), -2.0 * u.cos(), 0.3 * u.sin(), -0.3 * u.cos());
+                let x =
+                    CompassState::new(1.5 * u.sin(), -2.0 * u.cos(), 0.3 * u.sin(), -0.3 * u.cos());
                 let exact = m.drift(&x);
                 let t = cache.get(&[x[2], x[3]]);
                 let fast = m.drift_trig(&x, &t);
                 for i in 0..4 {
                     let scale = exact[i].abs().max(1.0);
-                    assert!((fast[i] - exact[i]).abs() <= 1e-14 * scale, "{k} {i}: {fast} {exact}");
+                    assert!(
+                        (fast[i] - exact[i]).abs() <= 1e-14 * scale,
+                        "{k} {i}: {fast} {exact}"
+                    );
                 }
                 let q = Vector2::new(x[2], x[3]);
                 let (hip, foot) = m.heights_trig(&t);

@@ -3,8 +3,8 @@
 //! through [`SwingDynamics`].
 
 use super::{CompassGait, CompassState, STATE_NAMES};
-use crate::robots::three_link::trig::TrigCache;
 use crate::Scalar;
+use crate::robots::three_link::trig::TrigCache;
 use crate::robots::{Friction, Impact, Landmarks, Pose, Robot, SwingDynamics, wrap_angle};
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 
@@ -91,7 +91,10 @@ impl Robot for CompassGait {
         cache: &mut CompassCache,
     ) -> CompassState {
         if let Some((x0, f0)) = &cache.last
-            && x0.iter().zip(x.iter()).all(|(a, b)| a.to_bits() == b.to_bits())
+            && x0
+                .iter()
+                .zip(x.iter())
+                .all(|(a, b)| a.to_bits() == b.to_bits())
         {
             return *f0;
         }
@@ -132,8 +135,7 @@ impl Robot for CompassGait {
     /// [`CompassGait::fall`] with the hip height of `pose`, and the stance leg past horizontal
     /// written as `|wrap(θ_st)| ≥ π/2` (no cosine).
     fn fall(&self, x: &CompassState, pose: &Pose) -> Option<String> {
-        if !x.iter().all(|v| v.is_finite()) || pose.hip_height < 0.5 * self.params().length_leg
-        {
+        if !x.iter().all(|v| v.is_finite()) || pose.hip_height < 0.5 * self.params().length_leg {
             return CompassGait::fall(self, x);
         }
         if wrap_angle(x[2]).abs() >= std::f64::consts::FRAC_PI_2 {

@@ -77,7 +77,12 @@ impl CompassGait {
             let g1 = self.guard(&x1);
             if g0 < 0.0 && g1 >= 0.0 {
                 let poly = ds.polynomial();
-                let ti = find_root(|s| self.guard(&poly.eval(s)), ds.t0, ds.t1(), EVENT_TIME_TOL);
+                let ti = find_root(
+                    |s| self.guard(&poly.eval(s)),
+                    ds.t0,
+                    ds.t1(),
+                    EVENT_TIME_TOL,
+                );
                 let x_minus = poly.eval(ti);
                 let impact = self
                     .impact(&x_minus)

@@ -275,3 +275,63 @@ impl Robot for ThreeLinkBiped {
         StateVector::from_column_slice(&[z[0], z[1], z[2], z[3], g.delta2f + g.psi_d - z[4], z[4]])
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn robot() -> ThreeLinkBiped {
+        ThreeLinkBiped::new(BipedModel::paper(), Gait::default())
+    }
+
+    fn state(k: usize) -> StateVector {
+        let u = k as f64 * 1e-4;
+        StateVector::from_column_slice(&[
+            -1.5 + u,
+            1.4 - 2.0 * u,
+            0.1 * u,
+            -2.88 + 1.5 * u,
+            -2.36 - 1.5 * u,
+            -0.52 + 0.01 * u,
+        ])
+    }
+
+    /// The reused terms give the bits a new evaluation gives: a cache fed the same sequence
+    /// with its memory forgotten before each call is the slow reference.
+    #[test]
+    fn reused_flow_terms_and_trig_equal_a_new_evaluation_bit_for_bit() {
+        let r = robot();
+        let bits = |v: &StateVector| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for friction in [
+            Friction::NONE,
+            Friction {
+                torque: 0.5,
+                velocity: 1e-3,
+            },
+        ] {
+            let (mut fast, mut slow) = (PlantCache::new(), PlantCache::new());
+            let mut hits = 0;
+            for k in 0..300 {
+                let x = state(k / 3);
+                let torque = Vector2::new(10.0 - k as f64, 0.3 * k as f64);
+                if fast.valid && same_bits(fast.last.x.as_slice(), x.as_slice()) {
+                    hits += 1;
+                }
+                let a = r.flow(&x, &torque, friction, &mut fast);
+                slow.valid = false;
+                let b = r.flow(&x, &torque, friction, &mut slow);
+                assert_eq!(bits(&a), bits(&b), "{k}");
+                // The library's evaluation agrees to rounding.
+                let exact = r.model.flow(&x, &Vector3::new(torque[0], torque[1], 0.0));
+                if friction.torque == 0.0 {
+                    assert!((a - exact).norm() < 1e-12 * exact.norm(), "{k}");
+                }
+                let pa = r.pose(&x, &mut fast);
+                slow.valid = false;
+                let pb = r.pose(&x, &mut slow);
+                assert_eq!(pa, pb, "{k}");
+            }
+            assert_eq!(hits, 200, "two of every three calls reuse the terms");
+        }
+    }
+}
