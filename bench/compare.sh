@@ -11,7 +11,8 @@
 #   drake  Drake's CompassGait (bench/drake/compass_gait_bench.py, at the loosest accuracy that
 #          gets every step period within 1e-9 s of Drake's tightest run) against
 #          `biped simulate --scenario compass-gait` (20 steps; its periods must agree with
-#          Drake's reference to 1e-9 s).
+#          Drake's reference to 1e-9 s), and the same walker at that accuracy
+#          (bench/drake/compass-gait-matched.toml: tolerance 1e-10, a 20 Hz loop clock).
 #
 # Usage: bench/compare.sh [STEPS]      (STEPS for the scipy part; default 10)
 #        PARTS=numba,drake bench/compare.sh   (which parts; default scipy,numba,drake)
@@ -215,31 +216,45 @@ if has_part drake; then
     CARGS=(simulate --scenario compass-gait --steps 20 --json)
     "$BIN" "${CARGS[@]}" >"$WORK/rustcg.json"
     read -r CG_S CG_MIN < <(time_runs "$WORK/rustcg.json" "$BIN" "${CARGS[@]}")
+    # The same walker at the comparison's accuracy (tolerance 1e-10, a 20 Hz loop clock: the
+    # passive robot has no controller, so the clock only splits the integration).
+    MARGS=(simulate --config "$BENCH_DIR/drake/compass-gait-matched.toml" --steps 20 --json)
+    "$BIN" "${MARGS[@]}" >"$WORK/rustcgm.json"
+    read -r CGM_S CGM_MIN < <(time_runs "$WORK/rustcgm.json" "$BIN" "${MARGS[@]}")
     echo "running Drake's CompassGait (finds the matched accuracy, then times it)" >&2
     "$PY" "$BENCH_DIR/drake/compass_gait_bench.py" --steps 20 --repeat "$RUST_RUNS" >"$WORK/drake.json"
     echo "== drake: Drake's CompassGait at matched accuracy (periods to 1e-9 s), 20 steps"
-    LINE="$("$PY" - "$WORK/rustcg.json" "$WORK/drake.json" "$CG_S" "$CG_MIN" "$RUST_RUNS" <<'EOF'
+    LINE="$("$PY" - "$WORK/rustcg.json" "$WORK/rustcgm.json" "$WORK/drake.json" "$CG_S" "$CG_MIN" \
+        "$CGM_S" "$CGM_MIN" "$RUST_RUNS" <<'EOF'
 import json, sys
-rust, drake = json.load(open(sys.argv[1])), json.load(open(sys.argv[2]))
-r_med, r_min, runs = float(sys.argv[3]), float(sys.argv[4]), int(sys.argv[5])
-if rust.get("outcome") != "walking" or len(rust["steps"]) != 20:
-    sys.exit("FAIL: the Rust compass gait did not walk 20 steps")
-rp = [s["duration"] for s in rust["steps"]]
-worst = max(abs(a - b) for a, b in zip(rp, drake["periods"]))
-if not worst <= drake["period_tol"]:
-    sys.exit(f"FAIL: the Rust step periods differ from Drake's reference by {worst:.3e} s")
+drake = json.load(open(sys.argv[3]))
 tried = drake["tried"][-1]
 w = drake["walk_s"]
-print(f"drake: rust periods within {worst:.1e} s of Drake's accuracy-{drake['reference_accuracy']:g} run; "
-      f"Drake {drake['drake_version']} at accuracy {drake['matched_accuracy']:g} "
-      f"(periods within {tried['max_period_diff']:.1e} s, {tried['integrator_steps']} steps): "
-      f"walk {w['median'] * 1e3:.1f} ms in-process (median of {len(w['runs'])}; min {w['min'] * 1e3:.1f} ms); "
-      f"rust process {r_med * 1e3:.1f} ms (median of {runs}; min {r_min * 1e3:.1f} ms); "
-      f"ratio {w['median'] / r_med:.1f}x (minima {w['min'] / r_min:.1f}x)")
+lines = [f"drake: Drake {drake['drake_version']} at accuracy {drake['matched_accuracy']:g} "
+         f"(periods within {tried['max_period_diff']:.1e} s of its accuracy-{drake['reference_accuracy']:g} "
+         f"run, {tried['integrator_steps']} steps): walk {w['median'] * 1e3:.1f} ms in-process "
+         f"(median of {len(w['runs'])}; min {w['min'] * 1e3:.1f} ms)"]
+runs = int(sys.argv[8])
+for label, path, med, mn in (
+    ("scenario compass-gait (1 kHz clock, tolerance 1e-12)", sys.argv[1], sys.argv[4], sys.argv[5]),
+    ("compass-gait-matched.toml (20 Hz clock, tolerance 1e-10)", sys.argv[2], sys.argv[6], sys.argv[7]),
+):
+    rust = json.load(open(path))
+    med, mn = float(med), float(mn)
+    if rust.get("outcome") != "walking" or len(rust["steps"]) != 20:
+        sys.exit(f"FAIL: the Rust compass gait ({label}) did not walk 20 steps")
+    rp = [s["duration"] for s in rust["steps"]]
+    worst = max(abs(a - b) for a, b in zip(rp, drake["periods"]))
+    if not worst <= drake["period_tol"]:
+        sys.exit(f"FAIL: the Rust step periods ({label}) differ from Drake's reference by {worst:.3e} s")
+    lines.append(f"drake: rust, {label}: periods within {worst:.1e} s; process {med * 1e3:.1f} ms "
+                 f"(median of {runs}; min {mn * 1e3:.1f} ms); ratio to Drake {w['median'] / med:.1f}x "
+                 f"(minima {w['min'] / mn:.1f}x)")
+print("\n".join(lines))
 EOF
 )" || die "drake part failed"
     echo "$LINE"
-    SUMMARY+=("$LINE")
+    while IFS= read -r l; do SUMMARY+=("$l"); done <<<"$LINE"
 fi
 
 echo "== summary (load average before the runs: $LOAD; now: $(cut -d' ' -f1-3 /proc/loadavg 2>/dev/null || echo unknown); $(nproc) cores)"
