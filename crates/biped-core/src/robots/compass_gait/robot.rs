@@ -172,3 +172,38 @@ impl Robot for CompassGait {
         CompassState::new(z[0], z[1], z[2], 2.0 * self.params().slope - z[2])
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The loop's fall test (hip height from the cached pose, no cosine) against
+    /// [`CompassGait::fall`], and the cached flow (kept for the same state) against the
+    /// library's drift, over states on both sides of every criterion.
+    #[test]
+    fn cached_flow_pose_and_fall_agree_with_the_library_forms() {
+        let m = CompassGait::drake();
+        let mut cache = CompassCache::default();
+        for i in 0..60 {
+            for j in 0..60 {
+                let (st, sw) = (-3.0 + 0.1 * i as f64, -3.0 + 0.1 * j as f64);
+                let x = CompassState::new(0.4 - 0.01 * i as f64, -2.0 + 0.05 * j as f64, st, sw);
+                let none = SVector::<f64, 0>::zeros();
+                let a = Robot::flow(&m, &x, &none, Friction::NONE, &mut cache);
+                let b = Robot::flow(&m, &x, &none, Friction::NONE, &mut cache);
+                assert_eq!(a, b, "kept evaluation");
+                let exact = m.drift(&x);
+                assert!(
+                    (a - exact).norm() <= 1e-13 * exact.norm().max(1.0),
+                    "{i} {j}"
+                );
+                let pose = Robot::pose(&m, &x, &mut cache);
+                assert_eq!(
+                    Robot::fall(&m, &x, &pose).is_some(),
+                    CompassGait::fall(&m, &x).is_some(),
+                    "{st} {sw}"
+                );
+            }
+        }
+    }
+}
