@@ -4,6 +4,7 @@
 
 use super::{CompassGait, CompassState, STATE_NAMES};
 use crate::Scalar;
+use crate::robots::three_link::trig::TrigCache;
 use crate::robots::{Friction, Impact, Landmarks, Pose, Robot, SwingDynamics, wrap_angle};
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 
@@ -48,10 +49,20 @@ impl SwingDynamics<2, 0> for CompassGait {
     }
 }
 
+/// What the compass gait keeps between evaluations: a `sin_cos` cache of the two leg angles
+/// (the stages of an integrator step are a fraction of a millisecond apart) and the last
+/// evaluation of its passive vector field with its state (the last stage of one step and the
+/// first derivative of the next sample are taken at the same state; compared bit for bit).
+#[derive(Clone, Debug, Default)]
+pub struct CompassCache {
+    trig: TrigCache<2>,
+    last: Option<(CompassState, CompassState)>,
+}
+
 impl Robot for CompassGait {
     type State = CompassState;
     type Torque = SVector<f64, 0>;
-    type Cache = ();
+    type Cache = CompassCache;
 
     fn name(&self) -> &'static str {
         "compass-gait"
@@ -77,9 +88,19 @@ impl Robot for CompassGait {
         x: &CompassState,
         _torque: &SVector<f64, 0>,
         _friction: Friction,
-        _cache: &mut (),
+        cache: &mut CompassCache,
     ) -> CompassState {
-        self.drift(x)
+        if let Some((x0, f0)) = &cache.last
+            && x0
+                .iter()
+                .zip(x.iter())
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+        {
+            return *f0;
+        }
+        let f = self.drift_trig(x, &cache.trig.get(&[x[2], x[3]]));
+        cache.last = Some((*x, f));
+        f
     }
 
     fn guard(&self, x: &CompassState) -> f64 {
@@ -101,17 +122,29 @@ impl Robot for CompassGait {
     }
 
     /// Heights above the ramp and the step length along it.
-    fn pose(&self, x: &CompassState, _cache: &mut ()) -> Pose {
+    fn pose(&self, x: &CompassState, cache: &mut CompassCache) -> Pose {
         let q = Vector2::new(x[2], x[3]);
+        let (hip_height, swing_foot_height) = self.heights_trig(&cache.trig.get(&[x[2], x[3]]));
         Pose {
-            hip_height: self.hip_height(&q),
-            swing_foot_height: self.swing_foot_height(&q),
+            hip_height,
+            swing_foot_height,
             step_length: self.step_length(&q),
         }
     }
 
-    fn fall(&self, x: &CompassState, _pose: &Pose) -> Option<String> {
-        CompassGait::fall(self, x)
+    /// [`CompassGait::fall`] with the hip height of `pose`, and the stance leg past horizontal
+    /// written as `|wrap(θ_st)| ≥ π/2` (no cosine).
+    fn fall(&self, x: &CompassState, pose: &Pose) -> Option<String> {
+        if !x.iter().all(|v| v.is_finite()) || pose.hip_height < 0.5 * self.params().length_leg {
+            return CompassGait::fall(self, x);
+        }
+        if wrap_angle(x[2]).abs() >= std::f64::consts::FRAC_PI_2 {
+            return Some(format!(
+                "stance leg angle {:.4} rad (modulo 2 pi) at or past horizontal",
+                wrap_angle(x[2])
+            ));
+        }
+        None
     }
 
     fn energy(&self, x: &CompassState) -> f64 {
@@ -137,5 +170,40 @@ impl Robot for CompassGait {
     }
     fn state_on_section(&self, z: &[f64]) -> CompassState {
         CompassState::new(z[0], z[1], z[2], 2.0 * self.params().slope - z[2])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The loop's fall test (hip height from the cached pose, no cosine) against
+    /// [`CompassGait::fall`], and the cached flow (kept for the same state) against the
+    /// library's drift, over states on both sides of every criterion.
+    #[test]
+    fn cached_flow_pose_and_fall_agree_with_the_library_forms() {
+        let m = CompassGait::drake();
+        let mut cache = CompassCache::default();
+        for i in 0..60 {
+            for j in 0..60 {
+                let (st, sw) = (-3.0 + 0.1 * i as f64, -3.0 + 0.1 * j as f64);
+                let x = CompassState::new(0.4 - 0.01 * i as f64, -2.0 + 0.05 * j as f64, st, sw);
+                let none = SVector::<f64, 0>::zeros();
+                let a = Robot::flow(&m, &x, &none, Friction::NONE, &mut cache);
+                let b = Robot::flow(&m, &x, &none, Friction::NONE, &mut cache);
+                assert_eq!(a, b, "kept evaluation");
+                let exact = m.drift(&x);
+                assert!(
+                    (a - exact).norm() <= 1e-13 * exact.norm().max(1.0),
+                    "{i} {j}"
+                );
+                let pose = Robot::pose(&m, &x, &mut cache);
+                assert_eq!(
+                    Robot::fall(&m, &x, &pose).is_some(),
+                    CompassGait::fall(&m, &x).is_some(),
+                    "{st} {sw}"
+                );
+            }
+        }
     }
 }
