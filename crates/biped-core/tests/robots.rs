@@ -1,15 +1,16 @@
 //! One physics harness for every robot behind the seam: the same checks on the three-link
-//! biped and the compass gait, written once over `SwingDynamics<N, U>` and `Robot`.
+//! biped, the compass gait and RABBIT, written once over `SwingDynamics<N, U>` and `Robot`.
 //!
 //! * `D(q)` symmetric positive definite;
 //! * `G = ∂V/∂q` (dual numbers through the potential);
 //! * `C(q, q̇) q̇` equal to the Christoffel form built from `∂D/∂q` (dual numbers through `D`);
-//! * the kinematics consistent with the potential (`ΔV = g Σ m Δz`) and with rigid legs;
+//! * the kinematics consistent with the potential (`ΔV = g Σ m Δz`) and with rigid links;
 //! * the fast flow of `Robot` equal to `D⁻¹ (B Γ - C q̇ - G)` from the slow reference;
 //! * energy conserved by the unactuated, frictionless flow;
 //! * no chart: flow, guard, pose and energy unchanged when an angle moves by 2π.
 
 use biped_core::robots::compass_gait::{CompassGait, CompassState};
+use biped_core::robots::rabbit::{Rabbit, RabbitModel, RabbitState};
 use biped_core::robots::three_link::{BipedModel, Gait, StateVector, ThreeLinkBiped};
 use biped_core::robots::{Friction, OdeState, Robot, SwingDynamics};
 use biped_core::simulate::{Dopri5, Tolerances};
@@ -44,6 +45,7 @@ fn check_swing_dynamics<R, const N: usize, const U: usize>(
     r: &R,
     q: &SVector<f64, N>,
     qd: &SVector<f64, N>,
+    link_lengths: &dyn Fn(&SVector<f64, N>) -> Vec<f64>,
 ) where
     R: SwingDynamics<N, U>,
 {
@@ -96,25 +98,29 @@ fn check_swing_dynamics<R, const N: usize, const U: usize>(
         (dv - dz).abs() < 1e-9 * (1.0 + dv.abs()),
         "{name}: dV {dv} vs g dz {dz}"
     );
-    let (hip, hip0) = (l.hip.norm(), l0.hip.norm());
-    assert!(
-        (hip - hip0).abs() < 1e-12,
-        "{name}: the stance leg changed length"
-    );
-    let (sw, sw0) = (
-        (l.swing_foot - l.hip).norm(),
-        (l0.swing_foot - l0.hip).norm(),
-    );
-    assert!(
-        (sw - sw0).abs() < 1e-12,
-        "{name}: the swing leg changed length"
-    );
+    // Rigid links: every link length the robot's kinematics gives is the same at q and at 0.
+    for (k, (a, b)) in link_lengths(q).iter().zip(link_lengths(&q0)).enumerate() {
+        assert!(
+            (a - b).abs() < 1e-12,
+            "{name}: link {k} changed length ({a} m vs {b} m)"
+        );
+    }
     // Kinetic energy ½ q̇ᵀ D q̇.
     let t = r.kinetic_energy(q, qd);
     assert!(
         (t - 0.5 * qd.dot(&(d * qd))).abs() < 1e-10 * (1.0 + t.abs()),
         "{name}"
     );
+}
+
+/// The legs of a kneeless robot: stance foot to hip, hip to swing foot.
+fn leg_lengths<R: SwingDynamics<N, U>, const N: usize, const U: usize>(
+    r: &R,
+) -> impl Fn(&SVector<f64, N>) -> Vec<f64> + '_ {
+    move |q| {
+        let l = r.landmarks(q);
+        vec![l.hip.norm(), (l.swing_foot - l.hip).norm()]
+    }
 }
 
 /// The reference flow `[D⁻¹ (B Γ - C q̇ - G); q̇]` with `x = [q̇; q]`.
@@ -141,11 +147,12 @@ fn check_robot<R, const N: usize, const U: usize>(
     r: &R,
     x: &R::State,
     torque: &R::Torque,
+    link_lengths: &dyn Fn(&SVector<f64, N>) -> Vec<f64>,
 ) where
     R: Robot + SwingDynamics<N, U>,
 {
     let (q, qd) = split::<N>(x.as_slice());
-    check_swing_dynamics::<R, N, U>(name, r, &q, &qd);
+    check_swing_dynamics::<R, N, U>(name, r, &q, &qd, link_lengths);
     // The fast flow against the slow reference.
     let f = r.flow(x, torque, Friction::NONE, &mut R::Cache::default());
     let tq = SVector::<f64, U>::from_column_slice(torque.as_slice());
@@ -224,7 +231,7 @@ fn the_three_link_biped_passes_the_physics_harness() {
             }
         });
         let torque = nalgebra::Vector2::new(30.0 * rng.next(), 30.0 * rng.next());
-        check_robot::<_, 3, 2>("three-link", &r, &x, &torque);
+        check_robot::<_, 3, 2>("three-link", &r, &x, &torque, &leg_lengths(&r));
     }
     let x0 = StateVector::from_column_slice(&[-1.4, 1.3, 0.1, -2.7, -2.4, -0.45]);
     let drift = energy_drift(&r, &x0);
@@ -243,9 +250,62 @@ fn the_compass_gait_passes_the_physics_harness() {
                 6.0 * rng.next()
             }
         });
-        check_robot::<_, 2, 0>("compass-gait", &r, &x, &SVector::<f64, 0>::zeros());
+        check_robot::<_, 2, 0>(
+            "compass-gait",
+            &r,
+            &x,
+            &SVector::<f64, 0>::zeros(),
+            &leg_lengths(&r),
+        );
     }
     let x0 = CompassState::new(1.09, 0.38, -0.22, 0.32);
     let drift = energy_drift(&r, &x0);
     assert!(drift < 1e-9, "compass energy drift {drift:e}");
+}
+
+#[test]
+fn rabbit_passes_the_physics_harness() {
+    let r = Rabbit::new(RabbitModel::rabbit());
+    let p = r.model().params().clone();
+    // RABBIT's links: shin 1, thigh 1, thigh 2, shin 2, torso, from its kinematics.
+    let links = |q: &SVector<f64, 5>| {
+        let k = r.model().kinematics(q);
+        vec![
+            k.stance_knee.norm(),
+            (k.hip - k.stance_knee).norm(),
+            (k.swing_knee - k.hip).norm(),
+            (k.swing_foot - k.swing_knee).norm(),
+            (k.head - k.hip).norm(),
+        ]
+    };
+    let l0 = links(&SVector::zeros());
+    for (got, want) in l0.iter().zip([
+        p.shin_length,
+        p.thigh_length,
+        p.thigh_length,
+        p.shin_length,
+        p.torso_length,
+    ]) {
+        assert!(
+            (got - want).abs() < 1e-15,
+            "rabbit: link {got} m vs {want} m"
+        );
+    }
+    let mut rng = Lcg(13);
+    for _ in 0..40 {
+        let x = RabbitState::from_fn(|i, _| {
+            if i < 5 {
+                2.0 * rng.next()
+            } else {
+                6.0 * rng.next()
+            }
+        });
+        let torque = nalgebra::Vector4::from_fn(|_, _| 40.0 * rng.next());
+        check_robot::<_, 5, 4>("rabbit", &r, &x, &torque, &links);
+    }
+    // A passive fall from a walking-like posture: the knees fold, energy stays.
+    let x0 =
+        RabbitState::from_column_slice(&[-0.4, 1.1, 0.3, -0.8, -0.9, 2.9, -2.8, 0.25, 0.4, 0.05]);
+    let drift = energy_drift(&r, &x0);
+    assert!(drift < 1e-9, "rabbit energy drift {drift:e}");
 }

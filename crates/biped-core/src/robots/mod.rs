@@ -14,14 +14,16 @@
 //!   fall criteria, what its encoders read. Its state and torque types are associated types, so
 //!   the closed loop, controllers and observers are generic over one parameter `R: Robot`.
 //!
-//! Two robots implement them: [`three_link`] (the paper's biped) and [`compass_gait`] (the
-//! passive compass gait of Goswami et al. and Drake). A new robot is one module here plus an
+//! Three robots implement them: [`three_link`] (the paper's biped), [`compass_gait`] (the
+//! passive compass gait of Goswami et al. and Drake) and [`rabbit`] (the five-link RABBIT, the
+//! paper's future work; model and impact map, no gait yet). A new robot is one module here plus an
 //! entry in [`ROBOTS`].
 //!
 //! Angles have no chart: every angle may take any finite value, and nothing in the seam
 //! compares an angle with ±π. A robot judges a state physically ([`Robot::fall`]).
 
 pub mod compass_gait;
+pub mod rabbit;
 pub mod three_link;
 
 use crate::Scalar;
@@ -367,5 +369,11 @@ pub const ROBOTS: &[RobotEntry] = &[
         description: "the passive compass gait walking down a slope (Goswami, Thuilot & Espiau 1998; Drake's examples/compass_gait)",
         dof: 2,
         actuators: 0,
+    },
+    RobotEntry {
+        name: "rabbit",
+        description: "RABBIT, the five-link planar biped: torso, two thighs, two shins, point feet, four motors (hips and knees); model and impact only, no gait yet (Chevallereau et al. 2003; FROST's five_link_walker.urdf)",
+        dof: 5,
+        actuators: 4,
     },
 ];
