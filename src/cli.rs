@@ -183,15 +183,16 @@ pub struct ReturnMapArgs {
 /// `biped scenario`.
 #[derive(Args, Debug)]
 pub struct ScenarioShowArgs {
-    /// paper-smo, paper-step-by-step or compass-gait.
+    /// paper-smo, paper-step-by-step, compass-gait or rabbit.
     pub name: String,
 }
 
 /// Where the scenario comes from.
 #[derive(Args, Debug, Clone)]
 pub struct ScenarioArgs {
-    /// A built-in scenario: paper-smo (section IV.2.1), paper-step-by-step (IV.3.2) or
-    /// compass-gait (Drake's passive walker).
+    /// A built-in scenario: paper-smo (section IV.2.1), paper-step-by-step (IV.3.2),
+    /// compass-gait (Drake's passive walker) or rabbit (the five-link RABBIT: model only, for
+    /// inspect; no gait yet).
     #[arg(long, conflicts_with = "config")]
     pub scenario: Option<String>,
     /// A scenario file (TOML, see scenarios/).
@@ -390,14 +391,15 @@ pub struct SimulateArgs {
 #[derive(Args, Debug)]
 pub struct InspectArgs {
     /// Configuration, comma-separated (rad): [δ1, δ2, ψ] for the three-link biped, [θ_st, θ_sw]
-    /// for the compass gait. Any finite angle is accepted.
+    /// for the compass gait, [δ1, δ2, κ1, κ2, ψ] for RABBIT. Any finite angle is accepted.
     #[arg(long, value_name = "Q1,Q2,..", allow_hyphen_values = true)]
     pub q: String,
-    /// Velocities, comma-separated (rad/s): [δ̇1, δ̇2, ψ̇], or [θ̇_st, θ̇_sw].
+    /// Velocities, comma-separated (rad/s): [δ̇1, δ̇2, ψ̇], [θ̇_st, θ̇_sw], or
+    /// [δ̇1, δ̇2, κ̇1, κ̇2, ψ̇].
     #[arg(long, value_name = "QD1,QD2,..", allow_hyphen_values = true)]
     pub qdot: String,
     /// A built-in scenario whose robot and model to use (paper-smo, paper-step-by-step,
-    /// compass-gait; default: the paper's three-link model).
+    /// compass-gait, rabbit; default: the paper's three-link model).
     #[arg(long, conflicts_with = "config")]
     pub scenario: Option<String>,
     /// Scenario file whose robot and model parameters to use.

@@ -9,7 +9,7 @@ use crate::cli::{
 use anyhow::Result;
 use biped_core::observer::{Discretization, Singularity};
 use biped_core::robots::three_link::State;
-use biped_core::scenario::{CompassGaitScenario, FeedbackKind, Scenario};
+use biped_core::scenario::{CompassGaitScenario, FeedbackKind, RabbitScenario, Scenario};
 use biped_core::sensing::differentiator::DifferentiatorSpec;
 use biped_core::simulate::{ContactSensing, Guard, VelocitySource};
 use std::path::Path;
@@ -18,6 +18,7 @@ use std::path::Path;
 pub fn builtin_names() -> Vec<&'static str> {
     let mut v = Scenario::BUILTIN.to_vec();
     v.push("compass-gait");
+    v.push("rabbit");
     v
 }
 
@@ -28,6 +29,17 @@ pub enum AnyScenario {
     ThreeLink(Box<Scenario>),
     /// The passive compass gait.
     CompassGait(Box<CompassGaitScenario>),
+    /// RABBIT, the five-link biped (model only: no gait yet).
+    Rabbit(Box<RabbitScenario>),
+}
+
+/// The refusal of a command that needs a gait, for RABBIT, which has none yet: a bad-input
+/// error naming the scenario, the command and why.
+pub fn refuse_rabbit(sc: &RabbitScenario, command: &str) -> anyhow::Error {
+    bad_input(format!(
+        "scenario `{}`: `{command}` needs a gait and a controller, and RABBIT has none yet (its model and impact map only; the HZD gait is issue 16 item 2): it has inspect and scenario",
+        sc.name
+    ))
 }
 
 /// The robot a scenario file is about: its `robot` key (default `three-link`).
@@ -63,18 +75,31 @@ pub fn load_any(args: &ScenarioArgs) -> Result<AnyScenario> {
             .map_err(|e| bad_input(format!("{origin}: {e}")))?;
         Ok(AnyScenario::CompassGait(Box::new(sc)))
     };
+    let rabbit = |sc: RabbitScenario, origin: &str| -> Result<AnyScenario> {
+        sc.validate()
+            .map_err(|e| bad_input(format!("{origin}: {e}")))?;
+        Ok(AnyScenario::Rabbit(Box::new(sc)))
+    };
     match (&args.scenario, &args.config) {
         (Some(name), None) if name == "compass-gait" => {
             compass(CompassGaitScenario::drake(), "scenario `compass-gait`")
+        }
+        (Some(name), None) if name == "rabbit" => {
+            rabbit(RabbitScenario::rabbit(), "scenario `rabbit`")
         }
         (None, Some(path)) => {
             let text = std::fs::read_to_string(path)
                 .map_err(|e| bad_input(format!("cannot read {}: {e}", path.display())))?;
             let origin = path.display().to_string();
-            if robot_of(&text, &origin)? == "compass-gait" {
+            let robot = robot_of(&text, &origin)?;
+            if robot == "compass-gait" {
                 let sc: CompassGaitScenario = toml::from_str(&text)
                     .map_err(|e| bad_input(toml_error_line(&e, &text, &origin)))?;
                 compass(sc, &origin)
+            } else if robot == "rabbit" {
+                let sc: RabbitScenario = toml::from_str(&text)
+                    .map_err(|e| bad_input(toml_error_line(&e, &text, &origin)))?;
+                rabbit(sc, &origin)
             } else {
                 let sc = parse_scenario_toml(&text, &origin)?;
                 validate_from(&sc, &origin)?;
@@ -94,6 +119,7 @@ pub fn load_three_link(args: &ScenarioArgs, command: &str) -> Result<Scenario> {
             "scenario `{}`: `{command}` needs a robot with a controller and an observer; the compass gait is passive (it has simulate, return-map, basin and inspect)",
             sc.name
         ))),
+        AnyScenario::Rabbit(sc) => Err(refuse_rabbit(&sc, command)),
     }
 }
 

@@ -468,7 +468,7 @@ fn bad_cases() -> Vec<Case> {
         bad_args(
             "unknown scenario",
             &["--scenario", "paper-fast"],
-            "error: unknown scenario `paper-fast` (built-in: paper-smo, paper-step-by-step, compass-gait; or give --config FILE.toml)",
+            "error: unknown scenario `paper-fast` (built-in: paper-smo, paper-step-by-step, compass-gait, rabbit; or give --config FILE.toml)",
         ),
         bad_args(
             "--scenario with --config",
@@ -611,7 +611,7 @@ fn bad_cases() -> Vec<Case> {
             "scenario with an unknown name",
             None,
             &["scenario", "paper"],
-            "error: unknown scenario `paper` (built-in: paper-smo, paper-step-by-step, compass-gait)",
+            "error: unknown scenario `paper` (built-in: paper-smo, paper-step-by-step, compass-gait, rabbit)",
         ),
     ]
 }
@@ -885,6 +885,28 @@ fn scenario_files_equal_the_built_in_scenarios() {
     let parsed: biped_core::scenario::CompassGaitScenario = toml::from_str(&text).unwrap();
     assert_eq!(parsed, biped_core::scenario::CompassGaitScenario::drake());
     parsed.validate().unwrap();
+    // And RABBIT's, byte for byte after its comment lines.
+    let text = std::fs::read_to_string(repo_file("scenarios/rabbit.toml")).unwrap();
+    let parsed: biped_core::scenario::RabbitScenario = toml::from_str(&text).unwrap();
+    assert_eq!(parsed, biped_core::scenario::RabbitScenario::rabbit());
+    parsed.validate().unwrap();
+    let body: String = text
+        .lines()
+        .skip_while(|l| l.starts_with('#'))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let out = biped(dir.path())
+        .args(["scenario", "rabbit"])
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    assert_eq!(
+        String::from_utf8(out).unwrap(),
+        body,
+        "regenerate scenarios/rabbit.toml"
+    );
 }
 
 #[test]
@@ -1026,6 +1048,32 @@ fn every_scenario_file_runs_and_names_a_registered_robot() {
             "{}: {robot}",
             path.display()
         );
+        seen.push(robot.clone());
+        if robot == "rabbit" {
+            // No gait yet: the file loads, `simulate` is refused with the reason, `inspect`
+            // evaluates its model.
+            let out = biped(dir.path())
+                .args(["simulate", "--config", path.to_str().unwrap()])
+                .assert()
+                .code(2)
+                .get_output()
+                .clone();
+            let err = String::from_utf8(out.stderr).unwrap();
+            assert!(err.contains("RABBIT has none yet"), "{err}");
+            let v = run_json(
+                dir.path(),
+                &[
+                    "inspect",
+                    "--config",
+                    path.to_str().unwrap(),
+                    "--q=3.1,3.2,-0.1,-0.1,0",
+                    "--qdot=0,0,0,0,0",
+                    "--json",
+                ],
+            );
+            assert_eq!(v["D"].as_array().unwrap().len(), 5);
+            continue;
+        }
         let v = run_json(
             dir.path(),
             &[
@@ -1038,7 +1086,6 @@ fn every_scenario_file_runs_and_names_a_registered_robot() {
             ],
         );
         assert_eq!(v["outcome"], "walking", "{}", path.display());
-        seen.push(robot);
     }
     // Every registered robot has a scenario file.
     for r in robots {
@@ -1347,4 +1394,136 @@ fn regression_the_scenario_files_promise_any_key_may_be_omitted() {
         prop2, flag,
         "prop2 without a threshold is --singularity prop2"
     );
+}
+
+#[test]
+fn rabbit_is_inspected_and_every_command_it_lacks_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    // A pre-impact state: the swing foot on the ground 0.486 m ahead, coming down
+    // (docs/decisions.md section 22).
+    let q = "--q=2.9415926535897934,3.5915926535897933,-0.02,-0.08540767431193519,-0.1";
+    let v = run_json(
+        dir.path(),
+        &[
+            "inspect",
+            "--scenario",
+            "rabbit",
+            q,
+            "--qdot=-1.2,0.8,0,0.3,0",
+            "--json",
+        ],
+    );
+    let d = v["D"].as_array().unwrap();
+    assert_eq!(d.len(), 5);
+    for i in 0..5 {
+        assert_eq!(d[i].as_array().unwrap().len(), 5);
+        for j in 0..5 {
+            let (a, b) = (d[i][j].as_f64().unwrap(), d[j][i].as_f64().unwrap());
+            assert!((a - b).abs() <= 1e-12 * a.abs().max(1.0), "D[{i}][{j}]");
+        }
+    }
+    let b = v["B"].as_array().unwrap();
+    assert_eq!((b.len(), b[0].as_array().unwrap().len()), (5, 4));
+    assert_eq!(v["G"].as_array().unwrap().len(), 5);
+    assert_eq!(v["C"].as_array().unwrap().len(), 5);
+    assert!(v["swing_foot_height"].as_f64().unwrap().abs() < 1e-12);
+    assert!((v["swing_foot"][0].as_f64().unwrap() - 0.4858).abs() < 1e-4);
+    let e = v["energy"].as_f64().unwrap();
+    let (t, p) = (
+        v["kinetic_energy"].as_f64().unwrap(),
+        v["potential_energy"].as_f64().unwrap(),
+    );
+    assert!((e - t - p).abs() < 1e-9);
+    let imp = &v["impact"];
+    assert_eq!(imp["x_plus"].as_array().unwrap().len(), 10);
+    assert_eq!(imp["feasible"], true);
+    assert!(imp["impulse"][1].as_f64().unwrap() > 0.0);
+    assert!((imp["friction_ratio"].as_f64().unwrap() - 0.711).abs() < 1e-3);
+    // The wrong number of coordinates is refused with RABBIT's.
+    let out = biped(dir.path())
+        .args([
+            "inspect",
+            "--scenario",
+            "rabbit",
+            "--q=1,2,3",
+            "--qdot=1,2,3",
+        ])
+        .assert()
+        .code(2)
+        .get_output()
+        .clone();
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(
+        err.contains("expected 5 comma-separated numbers (D1,D2,K1,K2,PSI)"),
+        "{err}"
+    );
+    // Every command that needs a gait: refused by name, exit 2, one line, nothing written.
+    for cmd in [
+        vec!["simulate"],
+        vec!["basin"],
+        vec!["return-map"],
+        vec!["poincare"],
+        vec!["observability"],
+        vec!["bench"],
+    ] {
+        let mut args = cmd.clone();
+        args.extend(["--scenario", "rabbit"]);
+        let out = biped(dir.path())
+            .args(&args)
+            .assert()
+            .code(2)
+            .get_output()
+            .clone();
+        let err = String::from_utf8(out.stderr).unwrap();
+        assert!(
+            err.contains(&format!(
+                "`{}` needs a gait and a controller, and RABBIT has none yet",
+                cmd[0]
+            )),
+            "{args:?}: {err}"
+        );
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(out.stdout.is_empty());
+    }
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+    // A file naming only its robot is FROST's RABBIT; a bad or unknown key is refused by name.
+    std::fs::write(dir.path().join("r.toml"), "robot = \"rabbit\"\n").unwrap();
+    let custom = run_json(
+        dir.path(),
+        &[
+            "inspect",
+            "--config",
+            "r.toml",
+            q,
+            "--qdot=-1.2,0.8,0,0.3,0",
+            "--json",
+        ],
+    );
+    assert_eq!(custom["D"], v["D"]);
+    for (text, needle) in [
+        (
+            "robot = \"rabbit\"\n[model]\nshin_mass = -3.2\n",
+            "r.toml: invalid parameter `shin_mass` = -3.2: must be > 0",
+        ),
+        (
+            "robot = \"rabbit\"\n[model]\nshank_mass = 3.2\n",
+            "unknown field `shank_mass`",
+        ),
+    ] {
+        std::fs::write(dir.path().join("r.toml"), text).unwrap();
+        let out = biped(dir.path())
+            .args([
+                "inspect",
+                "--config",
+                "r.toml",
+                "--q=0,0,0,0,0",
+                "--qdot=0,0,0,0,0",
+            ])
+            .assert()
+            .code(2)
+            .get_output()
+            .clone();
+        let err = String::from_utf8(out.stderr).unwrap();
+        assert!(err.contains(needle), "{err}");
+    }
 }

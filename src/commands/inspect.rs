@@ -183,6 +183,7 @@ pub fn run(a: &InspectArgs) -> Result<()> {
             match config::load_any(&args)? {
                 config::AnyScenario::ThreeLink(sc) => sc.model,
                 config::AnyScenario::CompassGait(sc) => return super::compass::inspect(&sc, a),
+                config::AnyScenario::Rabbit(sc) => return inspect_rabbit(&sc, a),
             }
         }
     };
@@ -195,4 +196,14 @@ pub fn run(a: &InspectArgs) -> Result<()> {
         a.json,
         "three-link biped",
     )
+}
+
+/// `inspect` for RABBIT: the same report, at `q = [δ1, δ2, κ1, κ2, ψ]`.
+fn inspect_rabbit(sc: &biped_core::scenario::RabbitScenario, a: &InspectArgs) -> Result<()> {
+    let q = parse_n::<5>("q", &a.q, "D1,D2,K1,K2,PSI")?;
+    let qd = parse_n::<5>("qdot", &a.qdot, "DD1,DD2,DK1,DK2,DPSI")?;
+    let robot = sc
+        .robot_model()
+        .map_err(|e| crate::bad_input(format!("scenario `{}`: {e}", sc.name)))?;
+    print(&report::<_, 5, 4>(&robot, &q, &qd)?, a.json, "RABBIT")
 }

@@ -130,6 +130,11 @@ pub fn run(cli: Cli) -> Result<()> {
                 crate::out!("{}", toml::to_string(&sc)?)?;
                 return Ok(());
             }
+            if a.name == "rabbit" {
+                let sc = biped_core::scenario::RabbitScenario::rabbit();
+                crate::out!("{}", toml::to_string(&sc)?)?;
+                return Ok(());
+            }
             let sc = biped_core::scenario::Scenario::builtin(&a.name).ok_or_else(|| {
                 crate::bad_input(format!(
                     "unknown scenario `{}` (built-in: {})",

@@ -266,6 +266,7 @@ pub fn run_return_map(a: &ReturnMapArgs) -> Result<()> {
     let mut sc = match config::load_any(&a.scenario)? {
         config::AnyScenario::ThreeLink(sc) => *sc,
         config::AnyScenario::CompassGait(sc) => return super::compass::return_map(&sc, a),
+        config::AnyScenario::Rabbit(sc) => return Err(config::refuse_rabbit(&sc, "return-map")),
     };
     // The same loop options, applied the same way, as every command that runs the loop: the
     // default feedback is the scenario's.

@@ -293,6 +293,14 @@ pub enum ScenarioError {
     /// Compass-gait parameters.
     #[error("{0}")]
     Compass(#[from] crate::robots::compass_gait::CompassGaitError),
+    /// A scenario of one robot's type naming another robot.
+    #[error("`robot = \"{found}\"`: a {expected} scenario must have `robot = \"{expected}\"`")]
+    WrongRobot {
+        /// The robot the scenario's type describes.
+        expected: &'static str,
+        /// The robot the file names.
+        found: String,
+    },
 }
 
 impl Scenario {
@@ -610,5 +618,66 @@ impl CompassGaitScenario {
             feedback: Feedback::TrueState,
             config: self.simulation,
         })
+    }
+}
+
+/// A scenario of RABBIT, the five-link biped (`robot = "rabbit"` in its file): its model only,
+/// for now. There is no gait, controller or observer for it yet (issue 16 item 2 onwards), so
+/// the scenario cannot be walked; `biped inspect` evaluates its model at any state. Any key may
+/// be omitted: a missing top-level key takes the value of [`RabbitScenario::rabbit`] (the name
+/// is then `"custom"`), a missing key inside `[model]` FROST's value.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default = "RabbitScenario::custom", deny_unknown_fields)]
+pub struct RabbitScenario {
+    /// Name.
+    pub name: String,
+    /// What it is.
+    #[serde(default)]
+    pub description: String,
+    /// The robot's registry name, `"rabbit"`.
+    pub robot: String,
+    /// Physical parameters (FROST's `five_link_walker.urdf`, `docs/decisions.md` §22).
+    #[serde(default)]
+    pub model: crate::robots::rabbit::RabbitParams,
+}
+
+impl RabbitScenario {
+    /// RABBIT with the parameters of FROST's `five_link_walker.urdf`.
+    pub fn rabbit() -> Self {
+        Self {
+            name: "rabbit".into(),
+            description: "RABBIT, the five-link biped (Chevallereau et al. 2003): FROST's five_link_walker.urdf parameters; model and impact map only, no gait yet".into(),
+            robot: "rabbit".into(),
+            model: Default::default(),
+        }
+    }
+
+    /// What a file that names only `robot = "rabbit"` describes: [`Self::rabbit`] under the
+    /// name `"custom"`.
+    pub fn custom() -> Self {
+        Self {
+            name: custom_name(),
+            description: String::new(),
+            ..Self::rabbit()
+        }
+    }
+
+    /// Checks every part, naming the offending field.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        if self.robot != "rabbit" {
+            return Err(ScenarioError::WrongRobot {
+                expected: "rabbit",
+                found: self.robot.clone(),
+            });
+        }
+        self.model.validate()?;
+        Ok(())
+    }
+
+    /// The robot.
+    pub fn robot_model(&self) -> Result<crate::robots::rabbit::Rabbit, ScenarioError> {
+        Ok(crate::robots::rabbit::Rabbit::new(
+            crate::robots::rabbit::RabbitModel::new(self.model.clone())?,
+        ))
     }
 }
