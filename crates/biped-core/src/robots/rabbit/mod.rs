@@ -26,9 +26,12 @@
 //! `[q31, q32, q41, q42, q1]` with their absolute angle measured from the same vertical.
 //!
 //! The model is [`RabbitModel`] (`D`, `C q̇`, `G`, kinematics, energies, the impact map,
-//! generic over the scalar); [`Rabbit`] is the robot behind the seam. It has no gait or
-//! controller yet (issue 16 item 2), so only `inspect` and `scenario` run it from the CLI.
+//! generic over the scalar); [`Rabbit`] is the robot behind the seam. [`hzd`] holds the
+//! virtual constraints of a hybrid-zero-dynamics gait (Bézier polynomials of the stance leg's
+//! angle, impact invariant). There is no optimised gait or controller yet (issue 16 item 2),
+//! so only `inspect` and `scenario` run RABBIT from the CLI.
 
+pub mod hzd;
 mod model;
 mod params;
 mod robot;

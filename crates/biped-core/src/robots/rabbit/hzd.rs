@@ -1,0 +1,354 @@
+//! Hybrid-zero-dynamics virtual constraints for RABBIT (issue 16 item 2, first part; Westervelt,
+//! Grizzle & Koditschek, "Hybrid zero dynamics of planar biped walkers", IEEE TAC 48(1), 2003,
+//! sections IV-V): the four actuated joints as Bézier polynomials of a monotone phase variable,
+//! `y = h(q) = H0 q - h_d(s(q))`, and the construction of the coefficients that make the zero
+//! dynamics manifold `Z = {y = 0, ẏ = 0}` invariant under the impact map.
+//!
+//! # The phase variable
+//!
+//! `θ(q)` is the absolute angle of the virtual stance leg, the line from the stance foot to the
+//! hip (from the upward vertical, counter-clockwise; [`Robot::stance_leg_rate`](crate::robots::Robot::stance_leg_rate) is `θ̇`).
+//! WGK 2003 use the linear approximation `-q1 - q31 - q41/2` of the same angle. The exact angle is
+//! 2π-periodic in every coordinate, so no angle needs a chart, and `ψ` enters it with slope 1
+//! (rotating the whole robot about the stance foot rotates the line), so `q` is recovered from
+//! the joints and `θ` in closed form. It decreases through a forward step, from `θ⁺` after an
+//! impact to `θ⁻` before the next, and `s = (θ - θ⁺) / (θ⁻ - θ⁺)` runs from 0 to 1.
+//!
+//! # Impact invariance (WGK 2003, Theorem 4 and eq. (79) ff.)
+//!
+//! With `h_d(s) = Σ_k α_k b_k(s)` of degree `M`, `h_d(1) = α_M`, `h_d'(1) = M (α_M - α_{M-1})`,
+//! `h_d(0) = α_0`, `h_d'(0) = M (α_1 - α_0)`. `α_M` fixes the joints at impact; the swing foot on
+//! the ground ahead then fixes `ψ`, hence `q⁻` and `θ⁻`. The relabelled `q⁺ = R q⁻` must be on
+//! `Z` at `s = 0`, so `α_0 = H0 q⁺` and `θ⁺ = θ(q⁺)`. On `Z` the velocity is proportional to `θ̇`,
+//! and the impact map is linear in the velocity, so `q̇⁺ = Δ_q̇(q⁻) q̇⁻` is proportional to `θ̇⁻`.
+//! `ẏ⁺ = 0` then requires `α_1 = α_0 + (θ⁻ - θ⁺) / M · H0 q̇⁺ / θ̇⁺` for every `θ̇⁻`. Given
+//! `α_2, ..., α_M` ([`impact_invariant`]), `α_0` and `α_1` follow, and every solution of the
+//! closed loop that is on `Z` before an impact is on `Z` after it.
+
+use super::{RabbitModel, RabbitState};
+use crate::ad::Scalar;
+use crate::robots::wrap_angle_scalar;
+use nalgebra::SVector;
+use thiserror::Error;
+
+/// Why virtual constraints cannot be built.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum HzdError {
+    /// Impact invariance fixes `α_0` and `α_1` and needs `α_{M-1}` free: degree at least 3.
+    #[error(
+        "Bézier degree {degree}: impact-invariant virtual constraints need degree >= 3 (alpha_0 and alpha_1 are fixed by the impact, alpha_(M-1) and alpha_M are free)"
+    )]
+    DegreeTooLow {
+        /// The degree asked for.
+        degree: usize,
+    },
+    /// A coefficient is not finite.
+    #[error("Bézier coefficient alpha_{index}[{joint}] = {value}: must be finite")]
+    NonFinite {
+        /// Which coefficient.
+        index: usize,
+        /// Which joint (0..4: hip 1, hip 2, knee 1, knee 2).
+        joint: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// The posture at impact cannot touch the ground with the foot ahead (a foot at the stance
+    /// foot, or a hip at or below the ground once the swing foot is down).
+    #[error(
+        "the joint angles at impact alpha_M = {alpha_m:?} give no double-support posture with the swing foot ahead: {reason}"
+    )]
+    NoTouchdown {
+        /// `α_M`.
+        alpha_m: [f64; 4],
+        /// What fails, with the number.
+        reason: String,
+    },
+    /// The impact map is singular at the pre-impact posture.
+    #[error("the impact map is singular at the pre-impact posture")]
+    SingularImpact,
+    /// The phase variable would not increase through the step, or not after the impact.
+    #[error("the phase variable is not monotone: {reason}")]
+    NotMonotone {
+        /// What fails, with the numbers.
+        reason: String,
+    },
+}
+
+/// A Bézier curve in `R^D` of degree `M = coefficients.len() - 1` on `s ∈ [0, 1]`:
+/// `b(s) = Σ_k α_k C(M, k) s^k (1 - s)^(M - k)` (WGK 2003, eq. (64)).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Bezier<const D: usize> {
+    coefficients: Vec<SVector<f64, D>>,
+}
+
+impl<const D: usize> Bezier<D> {
+    /// The curve with coefficients `α_0, ..., α_M` (at least one).
+    pub fn new(coefficients: Vec<SVector<f64, D>>) -> Self {
+        assert!(
+            !coefficients.is_empty(),
+            "a Bézier curve needs a coefficient"
+        );
+        Self { coefficients }
+    }
+
+    /// The coefficients `α_0, ..., α_M`.
+    pub fn coefficients(&self) -> &[SVector<f64, D>] {
+        &self.coefficients
+    }
+
+    /// The degree `M`.
+    pub fn degree(&self) -> usize {
+        self.coefficients.len() - 1
+    }
+
+    /// `b(s)` by de Casteljau's algorithm (stable, exact at the ends), over any scalar.
+    pub fn eval<T: Scalar>(&self, s: T) -> SVector<T, D> {
+        let mut b: Vec<SVector<T, D>> = self.coefficients.iter().map(|a| a.map(T::c)).collect();
+        let one_minus = T::one() - s;
+        for level in (1..b.len()).rev() {
+            for i in 0..level {
+                b[i] = b[i] * one_minus + b[i + 1] * s;
+            }
+        }
+        b[0]
+    }
+
+    /// The derivative `b'(s)`, a curve of degree `M - 1` with coefficients `M (α_{k+1} - α_k)`
+    /// (the zero curve for a constant).
+    pub fn derivative(&self) -> Bezier<D> {
+        let m = self.degree();
+        if m == 0 {
+            return Bezier::new(vec![SVector::zeros()]);
+        }
+        Bezier::new(
+            self.coefficients
+                .windows(2)
+                .map(|w| (w[1] - w[0]) * m as f64)
+                .collect(),
+        )
+    }
+}
+
+/// The absolute angle `θ(q)` of the virtual stance leg (the stance foot to the hip) from the
+/// upward vertical, counter-clockwise: `atan2(-x_h, z_h)`.
+pub fn stance_leg_angle<T: Scalar>(model: &RabbitModel, q: &SVector<T, 5>) -> T {
+    let h = model.kinematics(q).hip;
+    (-h[0]).atan2(h[1])
+}
+
+/// `∂θ/∂q` (the row of [`stance_leg_angle`]'s gradient): `(x_h ∂z_h - z_h ∂x_h) / |p_h|²`; its
+/// last entry, on `ψ`, is 1.
+pub fn stance_leg_angle_gradient(model: &RabbitModel, q: &SVector<f64, 5>) -> SVector<f64, 5> {
+    let h = model.kinematics(q).hip;
+    let j = model.hip_jacobian(q);
+    let n = h.norm_squared();
+    SVector::from_fn(|i, _| (h[0] * j[(1, i)] - h[1] * j[(0, i)]) / n)
+}
+
+/// RABBIT's virtual constraints: the joints `H0 q = [δ1, δ2, κ1, κ2]` follow `h_d(s)` of the phase
+/// `s = (θ(q) - θ⁺) / (θ⁻ - θ⁺)` (module documentation).
+#[derive(Clone, Debug, PartialEq)]
+pub struct VirtualConstraints {
+    model: RabbitModel,
+    curve: Bezier<4>,
+    /// `θ⁺`, the stance leg's angle at the start of the step (rad).
+    theta_plus: f64,
+    /// `θ⁻`, the stance leg's angle at the end of the step (rad).
+    theta_minus: f64,
+}
+
+impl VirtualConstraints {
+    /// The curve `h_d`.
+    pub fn curve(&self) -> &Bezier<4> {
+        &self.curve
+    }
+
+    /// `θ⁺` (rad).
+    pub fn theta_plus(&self) -> f64 {
+        self.theta_plus
+    }
+
+    /// `θ⁻` (rad).
+    pub fn theta_minus(&self) -> f64 {
+        self.theta_minus
+    }
+
+    /// `θ⁻ - θ⁺` taken modulo 2π into `[-π, π)` (negative for a forward step).
+    fn span(&self) -> f64 {
+        crate::robots::wrap_angle(self.theta_minus - self.theta_plus)
+    }
+
+    /// The phase `s(q) = wrap(θ(q) - θ⁺) / (θ⁻ - θ⁺)`, over any scalar.
+    pub fn phase<T: Scalar>(&self, q: &SVector<T, 5>) -> T {
+        wrap_angle_scalar(stance_leg_angle(&self.model, q) - T::c(self.theta_plus))
+            * T::c(1.0 / self.span())
+    }
+
+    /// The outputs `y = H0 q - h_d(s(q))`, each taken modulo 2π (WGK 2003, eq. (62)), over any
+    /// scalar.
+    pub fn output<T: Scalar>(&self, q: &SVector<T, 5>) -> SVector<T, 4> {
+        let hd = self.curve.eval(self.phase(q));
+        SVector::from_fn(|i, _| wrap_angle_scalar(q[i] - hd[i]))
+    }
+
+    /// `ẏ = H0 q̇ - h_d'(s) ṡ` with `ṡ = θ̇ / (θ⁻ - θ⁺)` at `f64`.
+    pub fn output_rate(&self, q: &SVector<f64, 5>, qd: &SVector<f64, 5>) -> SVector<f64, 4> {
+        let s = self.phase(q);
+        let sdot = stance_leg_angle_gradient(&self.model, q).dot(qd) / self.span();
+        let d = self.curve.derivative().eval(s);
+        SVector::from_fn(|i, _| qd[i] - d[i] * sdot)
+    }
+
+    /// The configuration on the constraints at phase `s`: the joints `h_d(s)` and the `ψ` that
+    /// puts the stance leg at `θ⁺ + s (θ⁻ - θ⁺)`.
+    pub fn configuration_at(&self, s: f64) -> SVector<f64, 5> {
+        let hd = self.curve.eval(s);
+        configuration_with(&self.model, &hd, self.theta_plus + s * self.span())
+    }
+
+    /// The state on the zero dynamics manifold `Z` at phase `s` with stance-leg rate `θ̇`: the
+    /// configuration of [`Self::configuration_at`], the joint rates `h_d'(s) θ̇ / (θ⁻ - θ⁺)` and
+    /// the `ψ̇` that gives `θ̇`.
+    pub fn state_on_zero_dynamics(&self, s: f64, theta_dot: f64) -> RabbitState {
+        let q = self.configuration_at(s);
+        let d = self.curve.derivative().eval(s);
+        velocity_on_zero_dynamics(&self.model, &q, &d, theta_dot / self.span(), theta_dot)
+    }
+}
+
+/// `q` with joints `joints` and `ψ` such that the stance leg's angle is `theta`: `θ(q) = ψ + θ(q
+/// with ψ = 0)`, exactly.
+fn configuration_with(
+    model: &RabbitModel,
+    joints: &SVector<f64, 4>,
+    theta: f64,
+) -> SVector<f64, 5> {
+    let mut q = SVector::<f64, 5>::from_fn(|i, _| if i < 4 { joints[i] } else { 0.0 });
+    q[4] = theta - stance_leg_angle(model, &q);
+    q
+}
+
+/// The state at `q` with joint rates `d sdot` and the `ψ̇` that makes `θ̇ = theta_dot`.
+fn velocity_on_zero_dynamics(
+    model: &RabbitModel,
+    q: &SVector<f64, 5>,
+    d: &SVector<f64, 4>,
+    sdot: f64,
+    theta_dot: f64,
+) -> RabbitState {
+    let grad = stance_leg_angle_gradient(model, q);
+    let mut x = RabbitState::zeros();
+    let mut joint_part = 0.0;
+    for i in 0..4 {
+        x[i] = d[i] * sdot;
+        joint_part += grad[i] * x[i];
+    }
+    x[4] = (theta_dot - joint_part) / grad[4];
+    for i in 0..5 {
+        x[5 + i] = q[i];
+    }
+    x
+}
+
+/// The double-support posture with joints `alpha_m`: `ψ` turns the rigid robot about its stance
+/// foot until the swing foot is on the ground ahead of it.
+pub fn touchdown_configuration(
+    model: &RabbitModel,
+    alpha_m: &SVector<f64, 4>,
+) -> Result<SVector<f64, 5>, HzdError> {
+    let fail = |reason: String| HzdError::NoTouchdown {
+        alpha_m: [alpha_m[0], alpha_m[1], alpha_m[2], alpha_m[3]],
+        reason,
+    };
+    let mut q = SVector::<f64, 5>::from_fn(|i, _| if i < 4 { alpha_m[i] } else { 0.0 });
+    let foot = model.kinematics(&q).swing_foot;
+    if foot.norm() < 1e-9 {
+        return Err(fail("the swing foot is at the stance foot".into()));
+    }
+    // The foot's direction from the stance foot, as an angle from the upward vertical; on the
+    // ground ahead it is -π/2 (along +x).
+    let beta = (-foot[0]).atan2(foot[1]);
+    q[4] = crate::robots::wrap_angle(-std::f64::consts::FRAC_PI_2 - beta);
+    let hip = model.kinematics(&q).hip;
+    if hip[1] <= 0.0 {
+        return Err(fail(format!(
+            "the hip would be {:.3} m above the ground",
+            hip[1]
+        )));
+    }
+    Ok(q)
+}
+
+/// Impact-invariant virtual constraints from the free coefficients `α_2, ..., α_M`
+/// (`free[k] = α_{k+2}`, degree `M = free.len() + 1 >= 3`): `α_0`, `α_1`, `θ⁺` and `θ⁻` follow
+/// from the impact map (module documentation). Also returns the pre-impact state on `Z` for
+/// `θ̇⁻ = -1 rad/s` and its impact, to judge feasibility (the impulse's normal component, the
+/// friction ratio and the lift-off scale with `θ̇⁻`, their signs and ratio do not).
+pub fn impact_invariant(
+    model: &RabbitModel,
+    free: &[SVector<f64, 4>],
+) -> Result<(VirtualConstraints, super::RabbitImpact), HzdError> {
+    let degree = free.len() + 1;
+    if degree < 3 {
+        return Err(HzdError::DegreeTooLow { degree });
+    }
+    for (k, a) in free.iter().enumerate() {
+        for j in 0..4 {
+            if !a[j].is_finite() {
+                return Err(HzdError::NonFinite {
+                    index: k + 2,
+                    joint: j,
+                    value: a[j],
+                });
+            }
+        }
+    }
+    let alpha_m = free[free.len() - 1];
+    let alpha_m1 = free[free.len() - 2];
+    let q_minus = touchdown_configuration(model, &alpha_m)?;
+    let theta_minus = stance_leg_angle(model, &q_minus);
+    // The relabelled posture is the next step's start.
+    let mut x = RabbitState::zeros();
+    for i in 0..5 {
+        x[5 + i] = q_minus[i];
+    }
+    let q_plus = SVector::<f64, 5>::from_fn(|i, _| RabbitModel::relabel(&x)[5 + i]);
+    let alpha_0 = SVector::<f64, 4>::from_fn(|i, _| q_plus[i]);
+    let theta_plus = stance_leg_angle(model, &q_plus);
+    let span = crate::robots::wrap_angle(theta_minus - theta_plus);
+    if span >= 0.0 {
+        return Err(HzdError::NotMonotone {
+            reason: format!(
+                "the stance leg would turn from theta+ = {theta_plus:.4} to theta- = {theta_minus:.4} rad, not forward (clockwise)"
+            ),
+        });
+    }
+    // The pre-impact velocity on Z for θ̇⁻ = -1, then through the impact.
+    let m = degree as f64;
+    let d_end = (alpha_m - alpha_m1) * m;
+    let theta_dot = -1.0;
+    let x_minus = velocity_on_zero_dynamics(model, &q_minus, &d_end, theta_dot / span, theta_dot);
+    let imp = model.impact(&x_minus).ok_or(HzdError::SingularImpact)?;
+    let qd_plus = SVector::<f64, 5>::from_fn(|i, _| imp.x_plus[i]);
+    let theta_dot_plus = stance_leg_angle_gradient(model, &q_plus).dot(&qd_plus);
+    if theta_dot_plus >= 0.0 {
+        return Err(HzdError::NotMonotone {
+            reason: format!(
+                "after the impact the stance leg turns at {theta_dot_plus:.4} rad/s for theta-dot- = -1 rad/s: backwards"
+            ),
+        });
+    }
+    let alpha_1 =
+        alpha_0 + SVector::<f64, 4>::from_fn(|i, _| qd_plus[i]) * (span / (m * theta_dot_plus));
+    let mut coefficients = vec![alpha_0, alpha_1];
+    coefficients.extend_from_slice(free);
+    Ok((
+        VirtualConstraints {
+            model: model.clone(),
+            curve: Bezier::new(coefficients),
+            theta_plus,
+            theta_minus,
+        },
+        imp,
+    ))
+}
