@@ -208,3 +208,181 @@ fn bad_coefficients_are_refused_by_name() {
         "{e}"
     );
 }
+
+/// The full model held on the constraints: the torques that make `ÿ = 0`, with `q̈`, from
+/// `[[D, -B], [H0 - h_d'(s) ∇θ / Δ, 0]] [q̈; Γ] = [-C q̇ - G; h_d''(s) ṡ² + h_d'(s) q̇ᵀ∇²θ q̇ / Δ]`
+/// (the ideal HZD controller, written here from the constraint's second derivative, not from
+/// the zero dynamics). Returns `ẋ` and `Γ`.
+fn held_on_constraints(
+    m: &RabbitModel,
+    vc: &biped_core::robots::rabbit::hzd::VirtualConstraints,
+    x: &RabbitState,
+) -> (RabbitState, Vector4<f64>) {
+    use num_dual::Dual2_64;
+    let (q, qd) = split(x);
+    let span = vc.theta_minus() - vc.theta_plus();
+    let s = vc.phase(&q);
+    let grad = stance_leg_angle_gradient(m, &q);
+    let along = SVector::<Dual2_64, 5>::from_fn(|i, _| Dual2_64::new(q[i], qd[i], 0.0));
+    let curvature = stance_leg_angle(m, &along).v2;
+    let sdot = grad.dot(&qd) / span;
+    let d1 = vc.curve().derivative().eval(s);
+    let d2 = vc.curve().derivative().derivative().eval(s);
+    let mut a = nalgebra::SMatrix::<f64, 9, 9>::zeros();
+    let mut rhs = SVector::<f64, 9>::zeros();
+    let d = m.mass_matrix(&q);
+    let bias = m.coriolis_vector(&q, &qd) + m.gravity(&q);
+    for r in 0..5 {
+        for c in 0..5 {
+            a[(r, c)] = d[(r, c)];
+        }
+        if r < 4 {
+            a[(r, 5 + r)] = -1.0;
+        }
+        rhs[r] = -bias[r];
+    }
+    for r in 0..4 {
+        for c in 0..5 {
+            a[(5 + r, c)] = if r == c { 1.0 } else { 0.0 } - d1[r] * grad[c] / span;
+        }
+        rhs[5 + r] = d2[r] * sdot * sdot + d1[r] * curvature / span;
+    }
+    let sol = a.lu().solve(&rhs).expect("regular");
+    let mut f = RabbitState::zeros();
+    for i in 0..5 {
+        f[i] = sol[i];
+        f[5 + i] = qd[i];
+    }
+    (f, Vector4::new(sol[5], sol[6], sol[7], sol[8]))
+}
+
+/// One RK4 step of the held full model.
+fn rk4(
+    m: &RabbitModel,
+    vc: &biped_core::robots::rabbit::hzd::VirtualConstraints,
+    x: &RabbitState,
+    h: f64,
+) -> RabbitState {
+    let f = |x: &RabbitState| held_on_constraints(m, vc, x).0;
+    let k1 = f(x);
+    let k2 = f(&(x + k1 * (0.5 * h)));
+    let k3 = f(&(x + k2 * (0.5 * h)));
+    let k4 = f(&(x + k3 * h));
+    x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0)
+}
+
+/// Integrates the held full model from `x` until the phase reaches 1: the state there, the
+/// time taken, the worst `|y|` and `|ẏ|` on the way.
+fn walk_one_step(
+    m: &RabbitModel,
+    vc: &biped_core::robots::rabbit::hzd::VirtualConstraints,
+    x0: &RabbitState,
+) -> (RabbitState, f64, f64) {
+    let h = 1e-3;
+    let (mut x, mut t, mut worst) = (*x0, 0.0, 0.0f64);
+    let phase = |x: &RabbitState| vc.phase(&split(x).0);
+    loop {
+        let y = rk4(m, vc, &x, h);
+        if phase(&y) >= 1.0 {
+            // The crossing inside this step, by bisection on the step's length.
+            let (mut lo, mut hi) = (0.0, h);
+            for _ in 0..60 {
+                let mid = 0.5 * (lo + hi);
+                if phase(&rk4(m, vc, &x, mid)) >= 1.0 {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            return (rk4(m, vc, &x, hi), t + hi, worst);
+        }
+        x = y;
+        t += h;
+        let (q, qd) = split(&x);
+        worst = worst
+            .max(vc.output(&q).amax())
+            .max(vc.output_rate(&q, &qd).amax());
+        assert!(t < 5.0, "no end of step within 5 s");
+    }
+}
+
+/// `σ = (D q̇)_ψ`, the angular momentum about the stance foot.
+fn sigma(m: &RabbitModel, x: &RabbitState) -> f64 {
+    let (q, qd) = split(x);
+    (m.mass_matrix(&q) * qd)[4]
+}
+
+#[test]
+fn the_zero_dynamics_predict_the_full_model_held_on_the_constraints() {
+    let m = RabbitModel::rabbit();
+    let r = Rabbit::new(m.clone());
+    let (vc, _) = impact_invariant(&m, &free_coefficients()).unwrap();
+    let zd = vc.zero_dynamics(200).unwrap();
+    // V converged in the number of nodes.
+    let coarse = vc.zero_dynamics(100).unwrap();
+    assert!((coarse.v_end() - zd.v_end()).abs() < 1e-6 * zd.v_end().abs());
+    // From the end of a step with θ̇⁻ = -1.6 rad/s: the impact, then one step of the full
+    // model (10 states, the torques solved at every stage) against the restricted Poincaré
+    // map (one number, a quadrature).
+    let x_minus = vc.state_on_zero_dynamics(1.0, -1.6);
+    let zeta0 = 0.5 * sigma(&m, &x_minus).powi(2);
+    let x_plus = r.impact(&x_minus).unwrap().x_plus;
+    assert!(
+        (sigma(&m, &x_plus) / sigma(&m, &x_minus) - zd.delta()).abs() < 1e-12,
+        "delta"
+    );
+    let zeta_plus = 0.5 * sigma(&m, &x_plus).powi(2);
+    let (x_end, t, worst) = walk_one_step(&m, &vc, &x_plus);
+    let zeta1 = 0.5 * sigma(&m, &x_end).powi(2);
+    let predicted = zd.step(zeta0).expect("this step completes");
+    assert!(
+        (zeta1 - predicted).abs() < 1e-8 * predicted,
+        "full model zeta- {zeta1} vs zero dynamics {predicted}"
+    );
+    let duration = zd.duration(zeta_plus);
+    assert!(
+        (t - duration).abs() < 1e-8 * duration,
+        "full model {t} s vs zero dynamics {duration} s"
+    );
+    // The full model stayed on Z (integration error only), and ended at the touchdown posture.
+    assert!(worst < 1e-8, "|y|, |ydot| up to {worst:e}");
+    assert!(r.guard(&x_end).abs() < 1e-8, "guard {}", r.guard(&x_end));
+    assert!(sigma(&m, &x_end) < 0.0, "still walking forward");
+}
+
+#[test]
+fn the_hand_written_coefficients_have_no_periodic_orbit_and_the_map_says_why() {
+    // These coefficients are a plausible posture sequence, not an optimised gait: the zero
+    // dynamics gain kinetic energy over the step (V(θ⁻) < 0) but lose 1 - δ² of it at impact,
+    // and the fixed point's ζ⁺* does not carry the robot over mid-stance (max V). Finding
+    // coefficients that do is the optimiser's job (issue 16 item 2, not built).
+    let m = RabbitModel::rabbit();
+    let (vc, _) = impact_invariant(&m, &free_coefficients()).unwrap();
+    let zd = vc.zero_dynamics(200).unwrap();
+    let slope = zd.delta().powi(2);
+    assert!(slope < 1.0 && zd.v_end() < 0.0);
+    let zeta_star = -zd.v_end() / (1.0 - slope);
+    assert!(slope * zeta_star <= zd.v_max());
+    assert!(zd.orbit().is_none());
+    assert_eq!(zd.step(zeta_star), None);
+    // With enough momentum a step completes, and the map contracts towards ζ* until a step
+    // fails at mid-stance.
+    let z1 = zd.step(10.0 * zd.v_max()).unwrap();
+    assert!(z1 < 10.0 * zd.v_max());
+    let mut z = z1;
+    let mut steps = 1;
+    while let Some(next) = zd.step(z) {
+        assert!(next < z, "the map contracts towards zeta* below the hump");
+        z = next;
+        steps += 1;
+        assert!(steps < 100);
+    }
+    // From θ̇⁻ = -1.6 rad/s (ζ⁻ = 576.5): three more steps, the fourth fails at mid-stance.
+    let mut z = 576.536_080_756;
+    let mut completed = 0;
+    while let Some(next) = zd.step(z) {
+        z = next;
+        completed += 1;
+    }
+    assert_eq!(completed, 3, "last zeta- {z}");
+}

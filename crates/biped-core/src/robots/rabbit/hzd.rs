@@ -352,3 +352,182 @@ pub fn impact_invariant(
         imp,
     ))
 }
+
+/// The hybrid zero dynamics of [`VirtualConstraints`] (WGK 2003, section V: Theorem 5 and
+/// Corollary 2), in the generalised momentum conjugate to the unactuated `ψ`, the angular
+/// momentum about the stance foot `σ = (D(q) q̇)_ψ`.
+///
+/// On `Z` the velocity is `q̇ = λ(θ) θ̇` (`λ = dq/dθ` along the constraints), so `σ = I(θ) θ̇`
+/// with `I = (D λ)_ψ`. Lagrange's equation for `ψ` is `σ̇ = -G_ψ(q)`: `D` does not depend on `ψ`,
+/// and no motor acts on it. Hence `ζ = ½ σ²` obeys `dζ/dθ = -G_ψ I` and
+/// `ζ(θ) = ζ⁺ - V(θ)`, `V(θ) = ∫_{θ⁺}^{θ} G_ψ I dθ`. The impact is linear in the velocity:
+/// `σ⁺ = δ σ⁻`. The restricted Poincaré map is `ζ⁻_{k+1} = δ² ζ⁻_k - V(θ⁻)`. Its fixed point
+/// `ζ⁻* = -V(θ⁻) / (1 - δ²)` is exponentially stable when `δ² < 1`, and is a gait when the step
+/// completes, `δ² ζ⁻* > max V`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ZeroDynamics {
+    constraints: VirtualConstraints,
+    /// `δ = σ⁺ / σ⁻` (dimensionless).
+    delta: f64,
+    /// `V` at the nodes `s_k = k / n` (kg²·m⁴/s²).
+    v: Vec<f64>,
+}
+
+/// What the hybrid zero dynamics' periodic orbit is, if it exists.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ZeroDynamicsOrbit {
+    /// `ζ⁻*`, half the squared angular momentum about the stance foot before impact.
+    pub zeta_minus: f64,
+    /// `σ⁻` (kg·m²/s), negative for a forward step.
+    pub sigma_minus: f64,
+    /// `σ⁺ = δ σ⁻` (kg·m²/s).
+    pub sigma_plus: f64,
+    /// The restricted Poincaré map's slope `δ²` (< 1: exponentially stable).
+    pub slope: f64,
+    /// The step's duration (s).
+    pub period: f64,
+    /// The step length (m): the swing foot's distance ahead at impact.
+    pub step_length: f64,
+    /// Mean forward speed, step length over period (m/s).
+    pub speed: f64,
+}
+
+impl VirtualConstraints {
+    /// `I(s) = (D(q) λ)_ψ` and `G_ψ(q)` at phase `s`, with `λ = dq/dθ` on `Z`.
+    fn zero_dynamics_terms(&self, s: f64) -> (f64, f64) {
+        let lambda = self.state_on_zero_dynamics(s, 1.0);
+        let (q, qd) = (
+            SVector::<f64, 5>::from_fn(|i, _| lambda[5 + i]),
+            SVector::<f64, 5>::from_fn(|i, _| lambda[i]),
+        );
+        let d = self.model.mass_matrix(&q);
+        let inertia = (0..5).map(|j| d[(4, j)] * qd[j]).sum::<f64>();
+        (inertia, self.model.gravity(&q)[4])
+    }
+
+    /// The hybrid zero dynamics, `V` integrated over `n` steps of the phase (classical RK4 in
+    /// `s`; `n` is rounded up to an even number, at least 2, for Simpson's rule in
+    /// [`ZeroDynamics::duration`]).
+    pub fn zero_dynamics(&self, n: usize) -> Result<ZeroDynamics, HzdError> {
+        let n = n.max(2).div_ceil(2) * 2;
+        let span = self.span();
+        let dv = |s: f64| {
+            let (i, g) = self.zero_dynamics_terms(s);
+            (span * g * i, i)
+        };
+        let mut v = Vec::with_capacity(n + 1);
+        v.push(0.0);
+        let h = 1.0 / n as f64;
+        let mut sign = None;
+        for k in 0..n {
+            let s = k as f64 * h;
+            let (k1, i0) = dv(s);
+            let (k2, i1) = dv(s + 0.5 * h);
+            let (k4, i2) = dv(s + h);
+            // V' does not depend on V: RK4 is Simpson's rule on each step.
+            for i in [i0, i1, i2] {
+                let sg = i > 0.0;
+                if i == 0.0 || sign.is_some_and(|p| p != sg) {
+                    return Err(HzdError::NotMonotone {
+                        reason: format!(
+                            "the zero dynamics' inertia I(s) = {i:.4e} changes sign near s = {s:.3}: theta-dot is not determined by the momentum there"
+                        ),
+                    });
+                }
+                sign = Some(sg);
+            }
+            let last = v[k];
+            v.push(last + h / 6.0 * (k1 + 4.0 * k2 + k4));
+        }
+        let x_minus = self.state_on_zero_dynamics(1.0, -1.0);
+        let x_plus = self
+            .model
+            .impact(&x_minus)
+            .ok_or(HzdError::SingularImpact)?
+            .x_plus;
+        let sigma = |x: &RabbitState| {
+            let q = SVector::<f64, 5>::from_fn(|i, _| x[5 + i]);
+            let d = self.model.mass_matrix(&q);
+            (0..5).map(|j| d[(4, j)] * x[j]).sum::<f64>()
+        };
+        Ok(ZeroDynamics {
+            constraints: self.clone(),
+            delta: sigma(&x_plus) / sigma(&x_minus),
+            v,
+        })
+    }
+}
+
+impl ZeroDynamics {
+    /// `δ = σ⁺ / σ⁻`.
+    pub fn delta(&self) -> f64 {
+        self.delta
+    }
+
+    /// `V(θ⁻)`, the change of `ζ` over a step is `-V(θ⁻)`.
+    pub fn v_end(&self) -> f64 {
+        self.v[self.v.len() - 1]
+    }
+
+    /// `max V` over the step's nodes.
+    pub fn v_max(&self) -> f64 {
+        self.v.iter().fold(f64::NEG_INFINITY, |m, &v| m.max(v))
+    }
+
+    /// `ζ⁻` after one step from `ζ⁻` (the restricted Poincaré map), or `None` if the step
+    /// does not complete (the momentum reaches zero: the robot falls back).
+    pub fn step(&self, zeta_minus: f64) -> Option<f64> {
+        let zeta_plus = self.delta * self.delta * zeta_minus;
+        (zeta_plus > self.v_max()).then(|| zeta_plus - self.v_end())
+    }
+
+    /// `σ` at phase node `k` for the post-impact `ζ⁺` (sign: that of a forward step).
+    fn sigma_at(&self, zeta_plus: f64, k: usize) -> f64 {
+        let (i, _) = self.constraints.zero_dynamics_terms(0.0);
+        // θ̇ < 0 forward, σ = I θ̇.
+        -i.signum() * (2.0 * (zeta_plus - self.v[k])).max(0.0).sqrt()
+    }
+
+    /// The step's duration from `ζ⁺`: `T = ∫ I / σ dθ` over the nodes (Simpson's rule; the
+    /// integrand is finite when the step completes).
+    pub fn duration(&self, zeta_plus: f64) -> f64 {
+        let n = self.v.len() - 1;
+        let span = self.constraints.span();
+        let h = 1.0 / n as f64;
+        let f = |k: usize| {
+            let (i, _) = self.constraints.zero_dynamics_terms(k as f64 * h);
+            span * i / self.sigma_at(zeta_plus, k)
+        };
+        // Simpson's rule on pairs of nodes (their number is even).
+        (0..n / 2)
+            .map(|j| h / 3.0 * (f(2 * j) + 4.0 * f(2 * j + 1) + f(2 * j + 2)))
+            .sum()
+    }
+
+    /// The periodic orbit: the fixed point of [`Self::step`], if it exists (`δ² < 1`, `ζ⁻* > 0`,
+    /// the step completes).
+    pub fn orbit(&self) -> Option<ZeroDynamicsOrbit> {
+        let slope = self.delta * self.delta;
+        if slope >= 1.0 {
+            return None;
+        }
+        let zeta_minus = -self.v_end() / (1.0 - slope);
+        if zeta_minus <= 0.0 || slope * zeta_minus <= self.v_max() {
+            return None;
+        }
+        let zeta_plus = slope * zeta_minus;
+        let sigma_minus = self.sigma_at(zeta_plus, self.v.len() - 1);
+        let period = self.duration(zeta_plus);
+        let q = self.constraints.configuration_at(1.0);
+        let step_length = self.constraints.model.kinematics(&q).swing_foot[0];
+        Some(ZeroDynamicsOrbit {
+            zeta_minus,
+            sigma_minus,
+            sigma_plus: self.delta * sigma_minus,
+            slope,
+            period,
+            step_length,
+            speed: step_length / period,
+        })
+    }
+}
