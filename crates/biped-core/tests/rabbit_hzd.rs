@@ -272,14 +272,37 @@ fn rk4(
 }
 
 /// Integrates the held full model from `x` until the phase reaches 1: the state there, the
-/// time taken, the worst `|y|` and `|ẏ|` on the way.
+/// time taken, the worst `|y|` and `|ẏ|` on the way, `∫ Γᵀ Γ dt` (Simpson on each step: the
+/// torques at its ends and middle) and the largest `|Γ_i|` met (checked against the library's
+/// `hold` on the way).
 fn walk_one_step(
     m: &RabbitModel,
     vc: &biped_core::robots::rabbit::hzd::VirtualConstraints,
     x0: &RabbitState,
-) -> (RabbitState, f64, f64) {
+) -> (RabbitState, f64, f64, f64, f64) {
     let h = 1e-3;
     let (mut x, mut t, mut worst) = (*x0, 0.0, 0.0f64);
+    let (mut work, mut max_torque) = (0.0, 0.0f64);
+    let torque = |x: &RabbitState| {
+        let g = held_on_constraints(m, vc, x).1;
+        let (qdd, lib) = vc.hold(x).expect("regular");
+        let f = held_on_constraints(m, vc, x).0;
+        assert!(
+            (lib - g).amax() < 1e-9 * (1.0 + g.amax()),
+            "hold {lib} vs {g}"
+        );
+        assert!((0..5).all(|i| (qdd[i] - f[i]).abs() < 1e-9 * (1.0 + f[i].abs())));
+        g
+    };
+    let mut step_work = |x: &RabbitState, len: f64| {
+        let mid = rk4(m, vc, x, 0.5 * len);
+        let end = rk4(m, vc, x, len);
+        let (a, b, c) = (torque(x), torque(&mid), torque(&end));
+        (
+            len / 6.0 * (a.norm_squared() + 4.0 * b.norm_squared() + c.norm_squared()),
+            a.amax().max(b.amax()).max(c.amax()),
+        )
+    };
     let phase = |x: &RabbitState| vc.phase(&split(x).0);
     loop {
         let y = rk4(m, vc, &x, h);
@@ -294,8 +317,18 @@ fn walk_one_step(
                     lo = mid;
                 }
             }
-            return (rk4(m, vc, &x, hi), t + hi, worst);
+            let (w, g) = step_work(&x, hi);
+            return (
+                rk4(m, vc, &x, hi),
+                t + hi,
+                worst,
+                work + w,
+                max_torque.max(g),
+            );
         }
+        let (w, g) = step_work(&x, h);
+        work += w;
+        max_torque = max_torque.max(g);
         x = y;
         t += h;
         let (q, qd) = split(&x);
@@ -332,7 +365,7 @@ fn the_zero_dynamics_predict_the_full_model_held_on_the_constraints() {
         "delta"
     );
     let zeta_plus = 0.5 * sigma(&m, &x_plus).powi(2);
-    let (x_end, t, worst) = walk_one_step(&m, &vc, &x_plus);
+    let (x_end, t, worst, work, max_torque) = walk_one_step(&m, &vc, &x_plus);
     let zeta1 = 0.5 * sigma(&m, &x_end).powi(2);
     let predicted = zd.step(zeta0).expect("this step completes");
     assert!(
@@ -348,6 +381,28 @@ fn the_zero_dynamics_predict_the_full_model_held_on_the_constraints() {
     assert!(worst < 1e-8, "|y|, |ydot| up to {worst:e}");
     assert!(r.guard(&x_end).abs() < 1e-8, "guard {}", r.guard(&x_end));
     assert!(sigma(&m, &x_end) < 0.0, "still walking forward");
+    // The step judged as an optimiser would (torque integral by quadrature in the phase on the
+    // zero dynamics' states) against the time integral along the full model.
+    let e = zd.evaluate_step(zeta_plus).expect("the step completes");
+    assert!(
+        (e.torque_integral - work).abs() < 1e-6 * work,
+        "zero dynamics {} vs full model {work}",
+        e.torque_integral
+    );
+    assert!((e.duration - duration).abs() < 1e-15);
+    assert!((e.cost - work / e.step_length).abs() < 1e-6 * e.cost);
+    // The largest torque at 201 nodes is within 1 % of the one met at 1 ms along the step.
+    assert!(
+        (e.max_torque - max_torque).abs() < 1e-2 * max_torque,
+        "{} vs {max_torque}",
+        e.max_torque
+    );
+    let k = m.kinematics(&split(&x_end).0);
+    assert!((e.step_length - k.swing_foot[0]).abs() < 1e-8);
+    let imp = r.impact(&x_end).unwrap();
+    assert!((e.impact.impulse - nalgebra::Vector2::from(imp.impulse)).amax() < 1e-6);
+    assert_eq!(e.swing_foot_heights.len(), 201);
+    assert!(e.swing_foot_heights[0].abs() < 1e-12 && e.swing_foot_heights[200].abs() < 1e-12);
 }
 
 #[test]

@@ -531,3 +531,141 @@ impl ZeroDynamics {
         })
     }
 }
+
+impl VirtualConstraints {
+    /// The acceleration and the torques that keep the outputs' second derivative zero at `x`
+    /// (the ideal input-output linearising feedback on `Z`, WGK 2003 eq. (71) with `v = 0`):
+    /// `[[D, -B], [H0 - h_d'(s) ∇θ / Δ, 0]] [q̈; Γ] = [-C q̇ - G; h_d''(s) ṡ² + h_d'(s) q̇ᵀ∇²θ q̇ / Δ]`,
+    /// `Δ = θ⁻ - θ⁺`. `None` if the system is singular (the decoupling matrix is).
+    pub fn hold(&self, x: &RabbitState) -> Option<(SVector<f64, 5>, SVector<f64, 4>)> {
+        use num_dual::Dual2_64;
+        let q = SVector::<f64, 5>::from_fn(|i, _| x[5 + i]);
+        let qd = SVector::<f64, 5>::from_fn(|i, _| x[i]);
+        let span = self.span();
+        let s = self.phase(&q);
+        let grad = stance_leg_angle_gradient(&self.model, &q);
+        // q̇ᵀ ∇²θ q̇: the second derivative of θ along q̇.
+        let along = SVector::<Dual2_64, 5>::from_fn(|i, _| Dual2_64::new(q[i], qd[i], 0.0));
+        let curvature = stance_leg_angle(&self.model, &along).v2;
+        let sdot = grad.dot(&qd) / span;
+        let d1 = self.curve.derivative().eval(s);
+        let d2 = self.curve.derivative().derivative().eval(s);
+        let d = self.model.mass_matrix(&q);
+        let bias = self.model.coriolis_vector(&q, &qd) + self.model.gravity(&q);
+        let mut a = nalgebra::SMatrix::<f64, 9, 9>::zeros();
+        let mut rhs = SVector::<f64, 9>::zeros();
+        for r in 0..5 {
+            for c in 0..5 {
+                a[(r, c)] = d[(r, c)];
+            }
+            if r < 4 {
+                a[(r, 5 + r)] = -1.0;
+            }
+            rhs[r] = -bias[r];
+        }
+        for r in 0..4 {
+            for c in 0..5 {
+                let h0 = if r == c { 1.0 } else { 0.0 };
+                a[(5 + r, c)] = h0 - d1[r] * grad[c] / span;
+            }
+            rhs[5 + r] = d2[r] * sdot * sdot + d1[r] * curvature / span;
+        }
+        let sol = a.lu().solve(&rhs)?;
+        if !sol.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        Some((
+            SVector::from_fn(|i, _| sol[i]),
+            SVector::from_fn(|i, _| sol[5 + i]),
+        ))
+    }
+}
+
+/// One step on the zero dynamics from a post-impact `ζ⁺`, judged as the issue's optimisation
+/// would judge a gait (issue 16 item 2): the torque cost and every constraint's value. A
+/// solver would vary the free Bézier coefficients of [`impact_invariant`] and evaluate the
+/// step of the periodic orbit ([`ZeroDynamics::evaluate`]); none is built yet
+/// (`docs/decisions.md` §23).
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepEvaluation {
+    /// The step's duration (s).
+    pub duration: f64,
+    /// The step length (m).
+    pub step_length: f64,
+    /// `∫ Γᵀ Γ dt` over the step (N²·m²·s).
+    pub torque_integral: f64,
+    /// `∫ Γᵀ Γ dt / step length`, the issue's cost (N²·m·s).
+    pub cost: f64,
+    /// The largest `|Γ_i|` at the phase nodes (N·m).
+    pub max_torque: f64,
+    /// The impact that ends the step: impulse, friction ratio, lift-off.
+    pub impact: super::RabbitImpact,
+    /// The swing foot's height at each phase node `s_k = k / n` (m), 0 at both ends.
+    pub swing_foot_heights: Vec<f64>,
+}
+
+impl StepEvaluation {
+    /// The lowest swing foot height at the interior phase nodes (m): negative if the foot
+    /// passes through the ground.
+    pub fn min_clearance(&self) -> f64 {
+        let h = &self.swing_foot_heights;
+        h[1..h.len() - 1]
+            .iter()
+            .fold(f64::INFINITY, |m, &v| m.min(v))
+    }
+}
+
+impl ZeroDynamics {
+    /// One step from `ζ⁺`: the torques [`VirtualConstraints::hold`] needs at each phase node
+    /// (the state on `Z` with `θ̇ = σ / I`), their integral by Simpson's rule in the phase
+    /// (`dt = Δ I / σ ds`), the impact at its end and the swing foot's clearance. `None` if the
+    /// step does not complete or `hold` is singular.
+    pub fn evaluate_step(&self, zeta_plus: f64) -> Option<StepEvaluation> {
+        if zeta_plus <= self.v_max() {
+            return None;
+        }
+        let vc = &self.constraints;
+        let n = self.v.len() - 1;
+        let h = 1.0 / n as f64;
+        let span = vc.span();
+        let mut integrand = Vec::with_capacity(n + 1);
+        let mut heights = Vec::with_capacity(n + 1);
+        let mut max_torque = 0.0f64;
+        let mut x_end = RabbitState::zeros();
+        for k in 0..=n {
+            let s = k as f64 * h;
+            let (inertia, _) = vc.zero_dynamics_terms(s);
+            let sigma = self.sigma_at(zeta_plus, k);
+            let x = vc.state_on_zero_dynamics(s, sigma / inertia);
+            let (_, torque) = vc.hold(&x)?;
+            max_torque = max_torque.max(torque.amax());
+            integrand.push(torque.norm_squared() * span * inertia / sigma);
+            let q = SVector::<f64, 5>::from_fn(|i, _| x[5 + i]);
+            heights.push(vc.model.kinematics(&q).swing_foot[1]);
+            x_end = x;
+        }
+        let torque_integral: f64 = (0..n / 2)
+            .map(|j| {
+                h / 3.0 * (integrand[2 * j] + 4.0 * integrand[2 * j + 1] + integrand[2 * j + 2])
+            })
+            .sum();
+        let q_end = SVector::<f64, 5>::from_fn(|i, _| x_end[5 + i]);
+        let step_length = vc.model.kinematics(&q_end).swing_foot[0];
+        Some(StepEvaluation {
+            duration: self.duration(zeta_plus),
+            step_length,
+            torque_integral,
+            cost: torque_integral / step_length,
+            max_torque,
+            impact: vc.model.impact(&x_end)?,
+            swing_foot_heights: heights,
+        })
+    }
+
+    /// The step of the periodic orbit ([`Self::orbit`]), if there is one.
+    pub fn evaluate(&self) -> Option<(ZeroDynamicsOrbit, StepEvaluation)> {
+        let orbit = self.orbit()?;
+        let step = self.evaluate_step(orbit.slope * orbit.zeta_minus)?;
+        Some((orbit, step))
+    }
+}
