@@ -294,7 +294,7 @@ fn walk_one_step(
         assert!((0..5).all(|i| (qdd[i] - f[i]).abs() < 1e-9 * (1.0 + f[i].abs())));
         g
     };
-    let mut step_work = |x: &RabbitState, len: f64| {
+    let step_work = |x: &RabbitState, len: f64| {
         let mid = rk4(m, vc, x, 0.5 * len);
         let end = rk4(m, vc, x, len);
         let (a, b, c) = (torque(x), torque(&mid), torque(&end));
