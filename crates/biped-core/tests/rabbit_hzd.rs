@@ -441,3 +441,60 @@ fn the_hand_written_coefficients_have_no_periodic_orbit_and_the_map_says_why() {
     }
     assert_eq!(completed, 3, "last zeta- {z}");
 }
+
+/// Coefficients with a periodic orbit on the zero dynamics: a point of a coarse grid over
+/// impact postures (step spread, knees, torso lean) and mid-step knee bends, taken to test the
+/// orbit, not proposed as a gait (its swing foot grazes the ground and it needs a friction
+/// coefficient of 0.73 at impact; `docs/decisions.md` §23).
+fn coefficients_with_an_orbit() -> Vec<SVector<f64, 4>> {
+    use std::f64::consts::PI;
+    vec![
+        Vector4::new(PI + 0.25, PI + 0.15, 0.0, -0.4),
+        Vector4::new(PI + 0.05, PI + 0.35, 0.0, -0.17),
+        Vector4::new(PI, PI + 0.4, 0.0, -0.1),
+    ]
+}
+
+#[test]
+fn the_zero_dynamics_orbit_is_a_periodic_orbit_of_the_full_model() {
+    let m = RabbitModel::rabbit();
+    let r = Rabbit::new(m.clone());
+    let (vc, _) = impact_invariant(&m, &coefficients_with_an_orbit()).unwrap();
+    let zd = vc.zero_dynamics(200).unwrap();
+    let (orbit, step) = zd.evaluate().expect("an orbit");
+    assert!(orbit.slope < 1.0 && orbit.slope > 0.0);
+    assert!(orbit.sigma_minus < 0.0 && orbit.sigma_plus < 0.0);
+    assert!((orbit.speed - orbit.step_length / orbit.period).abs() < 1e-15);
+    assert!((step.duration - orbit.period).abs() < 1e-15);
+    assert!(
+        step.max_torque < m.params().torque_limit,
+        "{}",
+        step.max_torque
+    );
+    assert!(step.impact.is_feasible());
+    // The pre-impact state of the orbit, through the impact and one step of the full model
+    // held on the constraints, comes back to itself.
+    let inertia_end = sigma(&m, &vc.state_on_zero_dynamics(1.0, 1.0));
+    let x_star = vc.state_on_zero_dynamics(1.0, orbit.sigma_minus / inertia_end);
+    let x_plus = r.impact(&x_star).unwrap().x_plus;
+    let (x_next, t, worst, _, _) = walk_one_step(&m, &vc, &x_plus);
+    assert!(
+        (x_next - x_star).amax() < 1e-8,
+        "periodic to {:e}: {x_next} vs {x_star}",
+        (x_next - x_star).amax()
+    );
+    assert!((t - orbit.period).abs() < 1e-8, "{t} vs {}", orbit.period);
+    assert!(worst < 1e-8);
+    // Exponentially stable on Z: a 1 % larger ζ⁻ returns closer by the factor δ².
+    let zeta_star = orbit.zeta_minus;
+    let x_off = vc.state_on_zero_dynamics(1.0, orbit.sigma_minus * 1.01_f64.sqrt() / inertia_end);
+    let x_plus = r.impact(&x_off).unwrap().x_plus;
+    let (x_next, _, _, _, _) = walk_one_step(&m, &vc, &x_plus);
+    let zeta_next = 0.5 * sigma(&m, &x_next).powi(2);
+    let ratio = (zeta_next - zeta_star) / (0.01 * zeta_star);
+    assert!(
+        (ratio - orbit.slope).abs() < 1e-6,
+        "contraction {ratio} vs slope {}",
+        orbit.slope
+    );
+}
