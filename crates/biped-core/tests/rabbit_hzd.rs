@@ -498,3 +498,38 @@ fn the_zero_dynamics_orbit_is_a_periodic_orbit_of_the_full_model() {
         orbit.slope
     );
 }
+
+#[test]
+fn an_optimised_gait_at_0_7_m_per_s_meets_its_constraints_and_is_periodic() {
+    use biped_core::robots::rabbit::gait::{GaitSpec, optimise};
+    let m = RabbitModel::rabbit();
+    let r = Rabbit::new(m.clone());
+    let spec = GaitSpec::default();
+    let g = optimise(&m, &spec, &coefficients_with_an_orbit()).expect("a gait");
+    assert!(
+        (g.orbit.speed - 0.7).abs() <= 1e-3 + 1e-9,
+        "speed {}",
+        g.orbit.speed
+    );
+    for (name, v) in &g.constraint_values {
+        assert!(*v >= -1e-9, "{name}: {v}");
+    }
+    assert!(g.step.impact.is_feasible());
+    assert!(g.step.impact.friction_ratio() <= spec.friction + 1e-9);
+    assert!(g.step.max_torque <= m.params().torque_limit * (1.0 + 1e-9));
+    assert!(g.orbit.slope < 1.0);
+    // Periodic in the full model held on the constraints, to the 1e-8.
+    let vc = &g.constraints;
+    let inertia_end = sigma(&m, &vc.state_on_zero_dynamics(1.0, 1.0));
+    let x_star = vc.state_on_zero_dynamics(1.0, g.orbit.sigma_minus / inertia_end);
+    let x_plus = r.impact(&x_star).unwrap().x_plus;
+    let (x_next, t, worst, work, _) = walk_one_step(&m, vc, &x_plus);
+    assert!(
+        (x_next - x_star).amax() < 1e-8,
+        "{:e}",
+        (x_next - x_star).amax()
+    );
+    assert!((t - g.orbit.period).abs() < 1e-6 * g.orbit.period);
+    assert!(worst < 1e-8);
+    assert!((work / g.orbit.step_length - g.step.cost).abs() < 1e-3 * g.step.cost);
+}

@@ -31,6 +31,7 @@
 //! angle, impact invariant). There is no optimised gait or controller yet (issue 16 item 2),
 //! so only `inspect` and `scenario` run RABBIT from the CLI.
 
+pub mod gait;
 pub mod hzd;
 mod model;
 mod params;
