@@ -25,6 +25,9 @@ pub enum Command {
     Observability(ObservabilityArgs),
     /// Print a built-in scenario as TOML (a starting point for your own --config file).
     Scenario(ScenarioShowArgs),
+    /// RABBIT's periodic gait by optimisation (hybrid zero dynamics): prints the scenario with
+    /// the gait found, or a report with --json.
+    Gait(GaitArgs),
     /// The restricted Poincaré map λ of section IV.2.2 (Fig. 7), its fixed point and slope.
     Poincare(PoincareArgs),
     /// The full return map on the impact surface: fixed point, Jacobian eigenvalues.
@@ -42,6 +45,19 @@ pub enum Command {
     /// Rank every registered estimator on real sensors (encoders, differentiated velocities,
     /// noise), unmodelled friction and model error, under the contact guard: one fixed matrix.
     Benchmark(BenchmarkArgs),
+}
+
+/// `biped gait`.
+#[derive(Args, Debug)]
+pub struct GaitArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Target mean speed (m/s), 0.5-1.0 (default: the scenario's gait's, or 0.7).
+    #[arg(long)]
+    pub speed: Option<f64>,
+    /// Print a JSON report of the gait instead of the scenario.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `biped reproduce`.
@@ -191,8 +207,8 @@ pub struct ScenarioShowArgs {
 #[derive(Args, Debug, Clone)]
 pub struct ScenarioArgs {
     /// A built-in scenario: paper-smo (section IV.2.1), paper-step-by-step (IV.3.2),
-    /// compass-gait (Drake's passive walker) or rabbit (the five-link RABBIT: model only, for
-    /// inspect; no gait yet).
+    /// compass-gait (Drake's passive walker) or rabbit (the five-link RABBIT: for inspect and
+    /// gait; no feedback controller yet).
     #[arg(long, conflicts_with = "config")]
     pub scenario: Option<String>,
     /// A scenario file (TOML, see scenarios/).

@@ -29,15 +29,15 @@ pub enum AnyScenario {
     ThreeLink(Box<Scenario>),
     /// The passive compass gait.
     CompassGait(Box<CompassGaitScenario>),
-    /// RABBIT, the five-link biped (model only: no gait yet).
+    /// RABBIT, the five-link biped (model and gait; no controller yet).
     Rabbit(Box<RabbitScenario>),
 }
 
-/// The refusal of a command that needs a gait, for RABBIT, which has none yet: a bad-input
-/// error naming the scenario, the command and why.
+/// The refusal of a command that needs a feedback controller, for RABBIT, which has none yet: a
+/// bad-input error naming the scenario, the command and why.
 pub fn refuse_rabbit(sc: &RabbitScenario, command: &str) -> anyhow::Error {
     bad_input(format!(
-        "scenario `{}`: `{command}` needs a gait and a controller, and RABBIT has none yet (its model and impact map only; the HZD gait is issue 16 item 2): it has inspect and scenario",
+        "scenario `{}`: `{command}` needs a feedback controller, and RABBIT has none yet (it has its model, impact map and an optimised HZD gait; the controller is issue 16 item 3): it has inspect, scenario and gait",
         sc.name
     ))
 }

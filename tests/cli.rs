@@ -1050,8 +1050,8 @@ fn every_scenario_file_runs_and_names_a_registered_robot() {
         );
         seen.push(robot.clone());
         if robot == "rabbit" {
-            // No gait yet: the file loads, `simulate` is refused with the reason, `inspect`
-            // evaluates its model.
+            // No controller yet: the file loads, `simulate` is refused with the reason,
+            // `inspect` evaluates its model.
             let out = biped(dir.path())
                 .args(["simulate", "--config", path.to_str().unwrap()])
                 .assert()
@@ -1477,7 +1477,7 @@ fn rabbit_is_inspected_and_every_command_it_lacks_is_refused_by_name() {
         let err = String::from_utf8(out.stderr).unwrap();
         assert!(
             err.contains(&format!(
-                "`{}` needs a gait and a controller, and RABBIT has none yet",
+                "`{}` needs a feedback controller, and RABBIT has none yet",
                 cmd[0]
             )),
             "{args:?}: {err}"
@@ -1525,5 +1525,75 @@ fn rabbit_is_inspected_and_every_command_it_lacks_is_refused_by_name() {
             .clone();
         let err = String::from_utf8(out.stderr).unwrap();
         assert!(err.contains(needle), "{err}");
+    }
+}
+
+#[test]
+fn biped_gait_regenerates_rabbits_scenario_and_reports_its_constraints() {
+    let dir = tempfile::tempdir().unwrap();
+    // The built-in scenario's gait is this command's output at 0.7 m/s, byte for byte.
+    let out = biped(dir.path())
+        .args(["gait", "--scenario", "rabbit", "--speed", "0.7"])
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    let text = std::fs::read_to_string(repo_file("scenarios/rabbit.toml")).unwrap();
+    let body: String = text
+        .lines()
+        .skip_while(|l| l.starts_with('#'))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert_eq!(
+        String::from_utf8(out).unwrap(),
+        body,
+        "regenerate scenarios/rabbit.toml"
+    );
+    let v = run_json(
+        dir.path(),
+        &[
+            "gait",
+            "--config",
+            repo_file("scenarios/rabbit.toml").to_str().unwrap(),
+            "--json",
+        ],
+    );
+    assert!(
+        (v["speed"].as_f64().unwrap() - 0.7).abs() <= 1e-3 + 1e-9,
+        "{v}"
+    );
+    for c in v["constraints"].as_array().unwrap() {
+        assert!(c[1].as_f64().unwrap() >= -1e-9, "{c}");
+    }
+    assert!(v["friction_ratio"].as_f64().unwrap() <= 0.6 + 1e-9);
+    assert!(v["impulse"][1].as_f64().unwrap() > 0.0);
+    assert!(v["max_torque"].as_f64().unwrap() <= 150.0);
+    assert!(v["slope"].as_f64().unwrap() < 1.0);
+    assert_eq!(v["gait"]["free"].as_array().unwrap().len(), 3);
+    // Refusals: a speed outside the range, a robot without virtual constraints.
+    for (args, needle) in [
+        (
+            vec!["gait", "--scenario", "rabbit", "--speed", "1.2"],
+            "--speed 1.2: must be within 0.5-1.0 m/s",
+        ),
+        (
+            vec!["gait", "--scenario", "paper-smo"],
+            "`gait` finds a hybrid-zero-dynamics gait for RABBIT",
+        ),
+        (
+            vec!["gait", "--scenario", "compass-gait"],
+            "`gait` finds a hybrid-zero-dynamics gait for RABBIT",
+        ),
+    ] {
+        let out = biped(dir.path())
+            .args(&args)
+            .assert()
+            .code(2)
+            .get_output()
+            .clone();
+        let err = String::from_utf8(out.stderr).unwrap();
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(out.stdout.is_empty());
     }
 }

@@ -4,6 +4,7 @@ mod basin;
 mod bench;
 mod benchmark;
 mod compass;
+mod gait;
 mod inspect;
 mod observability;
 mod poincare;
@@ -24,9 +25,11 @@ fn out_dir(c: &Command) -> Option<&Path> {
         Command::Merge(a) => Some(&a.out),
         Command::Reproduce(a) => Some(&a.out),
         Command::Benchmark(a) => a.out.as_deref(),
-        Command::Inspect(_) | Command::ReturnMap(_) | Command::Bench(_) | Command::Scenario(_) => {
-            None
-        }
+        Command::Inspect(_)
+        | Command::ReturnMap(_)
+        | Command::Bench(_)
+        | Command::Scenario(_)
+        | Command::Gait(_) => None,
     }
 }
 
@@ -110,6 +113,7 @@ pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Simulate(a) => simulate::run(&a),
         Command::Inspect(a) => inspect::run(&a),
+        Command::Gait(a) => gait::run(&a),
         Command::Observability(a) => observability::run(&a),
         Command::Poincare(a) => poincare::run(&a),
         Command::ReturnMap(a) => poincare::run_return_map(&a),

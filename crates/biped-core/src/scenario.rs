@@ -293,6 +293,9 @@ pub enum ScenarioError {
     /// Compass-gait parameters.
     #[error("{0}")]
     Compass(#[from] crate::robots::compass_gait::CompassGaitError),
+    /// RABBIT's virtual constraints.
+    #[error("[gait] {0}")]
+    Hzd(#[from] crate::robots::rabbit::hzd::HzdError),
     /// A scenario of one robot's type naming another robot.
     #[error("`robot = \"{found}\"`: a {expected} scenario must have `robot = \"{expected}\"`")]
     WrongRobot {
@@ -621,9 +624,10 @@ impl CompassGaitScenario {
     }
 }
 
-/// A scenario of RABBIT, the five-link biped (`robot = "rabbit"` in its file): its model only,
-/// for now. There is no gait, controller or observer for it yet (issue 16 item 2 onwards), so
-/// the scenario cannot be walked; `biped inspect` evaluates its model at any state. Any key may
+/// A scenario of RABBIT, the five-link biped (`robot = "rabbit"` in its file): its model and,
+/// optionally, a gait (impact-invariant virtual constraints found by `biped gait`). There is no
+/// feedback controller or observer for it yet (issue 16 item 3 onwards), so the scenario cannot
+/// be walked by `simulate`; `biped inspect` evaluates its model at any state. Any key may
 /// be omitted: a missing top-level key takes the value of [`RabbitScenario::rabbit`] (the name
 /// is then `"custom"`), a missing key inside `[model]` FROST's value.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -639,16 +643,113 @@ pub struct RabbitScenario {
     /// Physical parameters (FROST's `five_link_walker.urdf`, `docs/decisions.md` §22).
     #[serde(default)]
     pub model: crate::robots::rabbit::RabbitParams,
+    /// The gait: impact-invariant virtual constraints found by `biped gait` (§24), if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gait: Option<RabbitGait>,
 }
+
+/// RABBIT's gait as a scenario stores it: what `biped gait` was asked for and the free Bézier
+/// coefficients it found; `α_0`, `α_1`, `θ⁺`, `θ⁻` follow from them and the model
+/// ([`crate::robots::rabbit::hzd::impact_invariant`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RabbitGait {
+    /// Target speed (m/s).
+    pub speed: f64,
+    /// Allowed distance from the target speed (m/s).
+    pub speed_tolerance: f64,
+    /// Friction coefficient the impact may use.
+    pub friction: f64,
+    /// Peak of the swing foot's clearance profile (m).
+    pub clearance: f64,
+    /// Phase nodes of the quadratures and constraints.
+    pub nodes: usize,
+    /// `α_2, ..., α_M`, one `[δ1, δ2, κ1, κ2]` row each (rad).
+    pub free: Vec<[f64; 4]>,
+}
+
+impl RabbitGait {
+    /// The settings it was found with.
+    pub fn spec(&self) -> crate::robots::rabbit::gait::GaitSpec {
+        crate::robots::rabbit::gait::GaitSpec {
+            speed: self.speed,
+            speed_tolerance: self.speed_tolerance,
+            friction: self.friction,
+            clearance: self.clearance,
+            nodes: self.nodes,
+            ..Default::default()
+        }
+    }
+
+    /// The free coefficients as vectors.
+    pub fn free_coefficients(&self) -> Vec<nalgebra::SVector<f64, 4>> {
+        self.free
+            .iter()
+            .map(|r| nalgebra::SVector::<f64, 4>::from_column_slice(r))
+            .collect()
+    }
+
+    /// The stored form of an optimised gait.
+    pub fn of(
+        g: &crate::robots::rabbit::gait::OptimisedGait,
+        spec: &crate::robots::rabbit::gait::GaitSpec,
+    ) -> Self {
+        Self {
+            speed: spec.speed,
+            speed_tolerance: spec.speed_tolerance,
+            friction: spec.friction,
+            clearance: spec.clearance,
+            nodes: spec.nodes,
+            free: g.free.iter().map(|a| [a[0], a[1], a[2], a[3]]).collect(),
+        }
+    }
+}
+
+/// The gait `biped gait --scenario rabbit --speed 0.7` finds (from
+/// [`crate::robots::rabbit::gait::initial_coefficients`], with the default settings), stored
+/// as its output prints it; `tests/cli.rs` checks that the command reproduces it.
+fn rabbit_gait_0_7() -> RabbitGait {
+    RabbitGait {
+        speed: 0.7,
+        speed_tolerance: 1e-3,
+        friction: 0.6,
+        clearance: 0.03,
+        nodes: 60,
+        free: RABBIT_GAIT_0_7.to_vec(),
+    }
+}
+
+/// The free coefficients of [`rabbit_gait_0_7`].
+const RABBIT_GAIT_0_7: [[f64; 4]; 3] = [
+    [
+        3.2064415205498418,
+        3.462211620396128,
+        -0.01142142950867489,
+        -1.1354304943920184,
+    ],
+    [
+        3.080360341381106,
+        3.747593088663237,
+        0.017478846996913003,
+        -0.8144672755309208,
+    ],
+    [
+        3.038396084023884,
+        3.7391486044821614,
+        -0.18131839388275875,
+        -0.4469947800248529,
+    ],
+];
 
 impl RabbitScenario {
     /// RABBIT with the parameters of FROST's `five_link_walker.urdf`.
     pub fn rabbit() -> Self {
         Self {
             name: "rabbit".into(),
-            description: "RABBIT, the five-link biped (Chevallereau et al. 2003): FROST's five_link_walker.urdf parameters; model and impact map only, no gait yet".into(),
+            description: "RABBIT, the five-link biped (Chevallereau et al. 2003): FROST's five_link_walker.urdf parameters; an optimised HZD gait at 0.7 m/s (no feedback controller yet)".into(),
             robot: "rabbit".into(),
             model: Default::default(),
+            gait: Some(rabbit_gait_0_7()),
         }
     }
 
@@ -671,7 +772,20 @@ impl RabbitScenario {
             });
         }
         self.model.validate()?;
+        self.virtual_constraints()?;
         Ok(())
+    }
+
+    /// The gait's virtual constraints, if the scenario has a gait.
+    pub fn virtual_constraints(
+        &self,
+    ) -> Result<Option<crate::robots::rabbit::hzd::VirtualConstraints>, ScenarioError> {
+        let Some(g) = &self.gait else {
+            return Ok(None);
+        };
+        let model = crate::robots::rabbit::RabbitModel::new(self.model.clone())?;
+        let (vc, _) = crate::robots::rabbit::hzd::impact_invariant(&model, &g.free_coefficients())?;
+        Ok(Some(vc))
     }
 
     /// The robot.

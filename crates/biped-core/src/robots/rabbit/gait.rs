@@ -104,6 +104,20 @@ pub struct OptimisedGait {
     pub status: String,
 }
 
+/// The starting point of `biped gait`: degree-4 free coefficients `α_2, α_3, α_4` (rows
+/// `[δ1, δ2, κ1, κ2]`, rad) from a coarse grid over impact postures and mid-step knee bends,
+/// whose zero dynamics have a periodic orbit (`docs/decisions.md` §23; it grazes the ground and
+/// needs `μ = 0.73`, so it is infeasible). A fixed start makes the command's output
+/// reproducible.
+pub fn initial_coefficients() -> Vec<SVector<f64, 4>> {
+    use std::f64::consts::PI;
+    vec![
+        SVector::<f64, 4>::new(PI + 0.25, PI + 0.15, 0.0, -0.4),
+        SVector::<f64, 4>::new(PI + 0.05, PI + 0.35, 0.0, -0.17),
+        SVector::<f64, 4>::new(PI, PI + 0.4, 0.0, -0.1),
+    ]
+}
+
 /// The names of the constraints, in the order of [`OptimisedGait::constraint_values`].
 pub const CONSTRAINT_NAMES: [&str; 7] = [
     "orbit completes (slope zeta- - max V, / 100)",

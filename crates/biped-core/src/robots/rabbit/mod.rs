@@ -28,8 +28,9 @@
 //! The model is [`RabbitModel`] (`D`, `C q̇`, `G`, kinematics, energies, the impact map,
 //! generic over the scalar); [`Rabbit`] is the robot behind the seam. [`hzd`] holds the
 //! virtual constraints of a hybrid-zero-dynamics gait (Bézier polynomials of the stance leg's
-//! angle, impact invariant). There is no optimised gait or controller yet (issue 16 item 2),
-//! so only `inspect` and `scenario` run RABBIT from the CLI.
+//! angle, impact invariant) and their hybrid zero dynamics; [`gait`] the periodic gait by
+//! optimisation over them. There is no feedback controller yet (issue 16 item 3), so the CLI
+//! runs only `inspect`, `scenario` and `gait` on RABBIT.
 
 pub mod gait;
 pub mod hzd;
