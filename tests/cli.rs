@@ -1400,7 +1400,7 @@ fn regression_the_scenario_files_promise_any_key_may_be_omitted() {
 fn rabbit_is_inspected_and_every_command_it_lacks_is_refused_by_name() {
     let dir = tempfile::tempdir().unwrap();
     // A pre-impact state: the swing foot on the ground 0.486 m ahead, coming down
-    // (docs/decisions.md section 22).
+    // (docs/decisions.md section 23).
     let q = "--q=2.9415926535897934,3.5915926535897933,-0.02,-0.08540767431193519,-0.1";
     let v = run_json(
         dir.path(),

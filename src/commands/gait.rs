@@ -1,5 +1,5 @@
 //! `biped gait`: RABBIT's periodic gait by optimisation over impact-invariant virtual
-//! constraints (issue 16 item 2; `docs/decisions.md` §24). It prints the scenario with the gait
+//! constraints (issue 16 item 2; `docs/decisions.md` §25). It prints the scenario with the gait
 //! found (the built-in `scenarios/rabbit.toml` is this command's output at 0.7 m/s), or with
 //! `--json` a report of the gait.
 

@@ -640,10 +640,10 @@ pub struct RabbitScenario {
     pub description: String,
     /// The robot's registry name, `"rabbit"`.
     pub robot: String,
-    /// Physical parameters (FROST's `five_link_walker.urdf`, `docs/decisions.md` §22).
+    /// Physical parameters (FROST's `five_link_walker.urdf`, `docs/decisions.md` §23).
     #[serde(default)]
     pub model: crate::robots::rabbit::RabbitParams,
-    /// The gait: impact-invariant virtual constraints found by `biped gait` (§24), if any.
+    /// The gait: impact-invariant virtual constraints found by `biped gait` (§25), if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gait: Option<RabbitGait>,
 }

@@ -445,7 +445,7 @@ fn the_hand_written_coefficients_have_no_periodic_orbit_and_the_map_says_why() {
 /// Coefficients with a periodic orbit on the zero dynamics: a point of a coarse grid over
 /// impact postures (step spread, knees, torso lean) and mid-step knee bends, taken to test the
 /// orbit, not proposed as a gait (its swing foot grazes the ground and it needs a friction
-/// coefficient of 0.73 at impact; `docs/decisions.md` §23).
+/// coefficient of 0.73 at impact; `docs/decisions.md` §24).
 fn coefficients_with_an_orbit() -> Vec<SVector<f64, 4>> {
     use std::f64::consts::PI;
     vec![

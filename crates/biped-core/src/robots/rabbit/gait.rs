@@ -10,7 +10,7 @@
 //! * the swing foot above a clearance profile `4 h s (1 - s)` at every interior phase node;
 //! * `|Γ_i| ≤ torque_limit` at every node.
 //!
-//! Solved by COBYLA (the `cobyla` crate, a translation of NLopt's; `docs/decisions.md` §24),
+//! Solved by COBYLA (the `cobyla` crate, a translation of NLopt's; `docs/decisions.md` §25),
 //! derivative-free, each constraint scaled to order one. The orbit is periodic by construction
 //! (a fixed point of the restricted Poincaré map, impact invariance making it a periodic orbit
 //! of the full model held on the constraints: `tests/rabbit_hzd.rs`).
@@ -106,7 +106,7 @@ pub struct OptimisedGait {
 
 /// The starting point of `biped gait`: degree-4 free coefficients `α_2, α_3, α_4` (rows
 /// `[δ1, δ2, κ1, κ2]`, rad) from a coarse grid over impact postures and mid-step knee bends,
-/// whose zero dynamics have a periodic orbit (`docs/decisions.md` §23; it grazes the ground and
+/// whose zero dynamics have a periodic orbit (`docs/decisions.md` §24; it grazes the ground and
 /// needs `μ = 0.73`, so it is infeasible). A fixed start makes the command's output
 /// reproducible.
 pub fn initial_coefficients() -> Vec<SVector<f64, 4>> {

@@ -581,11 +581,11 @@ impl VirtualConstraints {
     }
 }
 
-/// One step on the zero dynamics from a post-impact `ζ⁺`, judged as the issue's optimisation
-/// would judge a gait (issue 16 item 2): the torque cost and every constraint's value. A
-/// solver would vary the free Bézier coefficients of [`impact_invariant`] and evaluate the
-/// step of the periodic orbit ([`ZeroDynamics::evaluate`]); none is built yet
-/// (`docs/decisions.md` §23).
+/// One step on the zero dynamics from a post-impact `ζ⁺`, judged as the gait optimisation
+/// judges it (issue 16 item 2): the torque cost and every constraint's value.
+/// [`super::gait::optimise`] varies the free Bézier coefficients of [`impact_invariant`] and
+/// evaluates the step of the periodic orbit ([`ZeroDynamics::evaluate`]; `docs/decisions.md`
+/// §25).
 #[derive(Clone, Debug, PartialEq)]
 pub struct StepEvaluation {
     /// The step's duration (s).

@@ -21,7 +21,7 @@
 //! `B = [I₄; 0]`
 //!
 //! (the rotors' reflected inertia `N² J` on the four joint coordinates: `docs/decisions.md`
-//! §22). The joint torques enter as `B Γ` by virtual work: the motor of a joint between a
+//! §23). The joint torques enter as `B Γ` by virtual work: the motor of a joint between a
 //! parent and a child link turns the child relative to the parent by that joint's coordinate.
 //!
 //! The impact map adds the stance foot's position `p0` to the coordinates,
@@ -463,7 +463,7 @@ impl RabbitModel {
     /// velocity `q̇_e = [q̇; ṗ0]` with the stance foot at the origin, body by body
     /// (`Σ m_i (r_i - o) × v_i + I_i ω_i`, counter-clockwise positive); conserved through the
     /// impact about the impact point. The rotors' spin is not included (their kinetic energy is
-    /// modelled, their angular momentum is internal to the links they turn: §22).
+    /// modelled, their angular momentum is internal to the links they turn: §23).
     pub fn angular_momentum_about(
         &self,
         q: &SVector<f64, 5>,

@@ -2,7 +2,7 @@
 //! testbed for advanced control theory", IEEE Control Systems Magazine 23(5), 2003), in the
 //! values of FROST's `example/rabbit/urdf/five_link_walker.urdf` (ayonga/frost-dev, commit
 //! 2201711), which are those of Westervelt, Grizzle & Koditschek, "Hybrid zero dynamics of
-//! planar biped walkers", IEEE TAC 48(1), 2003. `docs/decisions.md` §22 says where each value
+//! planar biped walkers", IEEE TAC 48(1), 2003. `docs/decisions.md` §23 says where each value
 //! comes from and where the sources disagree.
 
 use serde::{Deserialize, Serialize};
@@ -42,7 +42,7 @@ pub struct RabbitParams {
     /// `l_t`: length of each shin, knee to foot (m).
     pub shin_length: f64,
     /// `J`: inertia of each motor's rotor (kg·m²), reflected on its joint as `N² J`
-    /// (`docs/decisions.md` §22).
+    /// (`docs/decisions.md` §23).
     pub rotor_inertia: f64,
     /// `N`: gear ratio of every joint's actuator (dimensionless).
     pub gear_ratio: f64,
