@@ -25,6 +25,9 @@ pub enum Command {
     Observability(ObservabilityArgs),
     /// Print a built-in scenario as TOML (a starting point for your own --config file).
     Scenario(ScenarioShowArgs),
+    /// RABBIT's periodic gait by optimisation (hybrid zero dynamics): prints the scenario with
+    /// the gait found, or a report with --json.
+    Gait(GaitArgs),
     /// The restricted Poincaré map λ of section IV.2.2 (Fig. 7), its fixed point and slope.
     Poincare(PoincareArgs),
     /// The full return map on the impact surface: fixed point, Jacobian eigenvalues.
@@ -42,6 +45,19 @@ pub enum Command {
     /// Rank every registered estimator on real sensors (encoders, differentiated velocities,
     /// noise), unmodelled friction and model error, under the contact guard: one fixed matrix.
     Benchmark(BenchmarkArgs),
+}
+
+/// `biped gait`.
+#[derive(Args, Debug)]
+pub struct GaitArgs {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Target mean speed (m/s), 0.5-1.0 (default: the scenario's gait's, or 0.7).
+    #[arg(long)]
+    pub speed: Option<f64>,
+    /// Print a JSON report of the gait instead of the scenario.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `biped reproduce`.
@@ -183,15 +199,16 @@ pub struct ReturnMapArgs {
 /// `biped scenario`.
 #[derive(Args, Debug)]
 pub struct ScenarioShowArgs {
-    /// paper-smo, paper-step-by-step or compass-gait.
+    /// paper-smo, paper-step-by-step, compass-gait or rabbit.
     pub name: String,
 }
 
 /// Where the scenario comes from.
 #[derive(Args, Debug, Clone)]
 pub struct ScenarioArgs {
-    /// A built-in scenario: paper-smo (section IV.2.1), paper-step-by-step (IV.3.2) or
-    /// compass-gait (Drake's passive walker).
+    /// A built-in scenario: paper-smo (section IV.2.1), paper-step-by-step (IV.3.2),
+    /// compass-gait (Drake's passive walker) or rabbit (the five-link RABBIT: for inspect and
+    /// gait; no feedback controller yet).
     #[arg(long, conflicts_with = "config")]
     pub scenario: Option<String>,
     /// A scenario file (TOML, see scenarios/).
@@ -390,14 +407,15 @@ pub struct SimulateArgs {
 #[derive(Args, Debug)]
 pub struct InspectArgs {
     /// Configuration, comma-separated (rad): [δ1, δ2, ψ] for the three-link biped, [θ_st, θ_sw]
-    /// for the compass gait. Any finite angle is accepted.
+    /// for the compass gait, [δ1, δ2, κ1, κ2, ψ] for RABBIT. Any finite angle is accepted.
     #[arg(long, value_name = "Q1,Q2,..", allow_hyphen_values = true)]
     pub q: String,
-    /// Velocities, comma-separated (rad/s): [δ̇1, δ̇2, ψ̇], or [θ̇_st, θ̇_sw].
+    /// Velocities, comma-separated (rad/s): [δ̇1, δ̇2, ψ̇], [θ̇_st, θ̇_sw], or
+    /// [δ̇1, δ̇2, κ̇1, κ̇2, ψ̇].
     #[arg(long, value_name = "QD1,QD2,..", allow_hyphen_values = true)]
     pub qdot: String,
     /// A built-in scenario whose robot and model to use (paper-smo, paper-step-by-step,
-    /// compass-gait; default: the paper's three-link model).
+    /// compass-gait, rabbit; default: the paper's three-link model).
     #[arg(long, conflicts_with = "config")]
     pub scenario: Option<String>,
     /// Scenario file whose robot and model parameters to use.
