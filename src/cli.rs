@@ -1,5 +1,9 @@
 //! Command-line interface (stable: other tools read its output).
 
+// clap reads doc comments as help text: the flattened argument groups and `--observer` (whose
+// help is built from the registry) have none on purpose, so that `--help` stays as it is.
+#![allow(missing_docs)]
+
 use biped_core::observer::registry::{self, ObserverEntry};
 use biped_core::scenario::FeedbackKind;
 use clap::{Args, Parser, Subcommand, ValueEnum};

@@ -179,6 +179,7 @@ fn diff(path: &str, a: &Value, b: &Value, out: &mut Vec<String>) {
 }
 
 /// One shard as `merge` reads it: where it is, its fingerprint and record, and `[k, n]`.
+#[derive(Debug)]
 pub struct ShardId<'a> {
     /// Its directory.
     pub dir: &'a std::path::Path,

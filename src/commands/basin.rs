@@ -251,6 +251,7 @@ fn already_complete(dir: &Path, header: &Header) -> Result<Option<BasinSummary>>
     Ok(Some(s))
 }
 
+/// `biped basin`: the sweep of a three-link scenario (or the compass gait's), its outputs.
 pub fn run(a: &BasinArgs) -> Result<()> {
     let mut sc = match config::load_any(&a.scenario)? {
         config::AnyScenario::ThreeLink(sc) => *sc,
@@ -332,6 +333,7 @@ fn report(a: &BasinArgs, s: &BasinSummary) -> Result<()> {
     Ok(())
 }
 
+/// `biped merge` of basin shards.
 pub fn merge(a: &MergeArgs) -> Result<()> {
     let mut first: Option<(BasinSummary, &Path)> = None;
     let mut all: Vec<BasinPoint> = Vec::new();

@@ -232,6 +232,7 @@ fn cost(m: &Matrix) -> Vec<Cost> {
         .collect()
 }
 
+/// `biped benchmark`: the sensor benchmark's matrix, its outputs.
 pub fn run(a: &BenchmarkArgs) -> Result<()> {
     let m = matrix_of(a.quick);
     let name = if a.quick { "quick" } else { "full" };

@@ -502,6 +502,7 @@ pub fn basin(sc: &CompassGaitScenario, a: &BasinArgs) -> Result<()> {
     Ok(())
 }
 
+/// `biped inspect` of the compass gait.
 pub fn inspect(sc: &CompassGaitScenario, a: &InspectArgs) -> Result<()> {
     let q = super::inspect::parse_n::<2>("q", &a.q, "THETA_ST,THETA_SW")?;
     let qd = super::inspect::parse_n::<2>("qdot", &a.qdot, "THETADOT_ST,THETADOT_SW")?;

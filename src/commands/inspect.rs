@@ -27,7 +27,7 @@ pub fn parse_n<const N: usize>(name: &str, s: &str, what: &str) -> Result<[f64; 
 }
 
 /// The impact map at the inspected state.
-#[derive(Serialize)]
+#[derive(Debug, Serialize)]
 pub struct ImpactReport {
     /// Post-impact state, relabelled.
     #[serde(serialize_with = "slice_or_text")]
@@ -62,7 +62,7 @@ pub fn print_impact(i: Option<&ImpactReport>) -> Result<()> {
 
 /// `inspect`'s report, the same keys for every robot. A number that overflows (velocities so
 /// large the energy is infinite) is written as the text `"inf"`, never as `null`.
-#[derive(Serialize)]
+#[derive(Debug, Serialize)]
 pub struct InspectReport {
     #[serde(serialize_with = "slice_or_text")]
     q: Vec<f64>,
@@ -172,6 +172,7 @@ pub fn print(rep: &InspectReport, json: bool, title: &str) -> Result<()> {
     print_impact(rep.impact.as_ref())
 }
 
+/// `biped inspect`.
 pub fn run(a: &InspectArgs) -> Result<()> {
     let params = match (&a.scenario, &a.config) {
         (None, None) => BipedParams::default(),

@@ -1,12 +1,12 @@
 //! One module per subcommand.
 
-mod basin;
+pub mod basin;
 mod bench;
-mod benchmark;
-mod compass;
-mod inspect;
-mod observability;
-mod poincare;
+pub mod benchmark;
+pub mod compass;
+pub mod inspect;
+pub mod observability;
+pub mod poincare;
 mod reproduce;
 mod simulate;
 

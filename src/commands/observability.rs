@@ -98,6 +98,7 @@ pub fn compute(sc: &Scenario, warmup: usize) -> Result<ObservabilityReport> {
     })
 }
 
+/// `biped observability`.
 pub fn run(a: &ObservabilityArgs) -> Result<()> {
     // Bounded like `simulate --steps`: the gait settles in a few tens of steps.
     if a.warmup == 0 || a.warmup > 10_000 {

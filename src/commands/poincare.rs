@@ -156,6 +156,7 @@ const HEADER: [&str; 3] = [
 /// The header of the same columns before they named their units, still read by `--resume`.
 const LEGACY_HEADER: &str = "thetadot1_initial,thetadot1,lambda";
 
+/// `biped poincare`.
 pub fn run(a: &PoincareArgs) -> Result<()> {
     let mut sc = config::load_three_link(&a.scenario, "poincare")?;
     let kind = config::apply(&mut sc, &a.run)?;
@@ -262,6 +263,7 @@ pub struct ReturnMapOutput<'a> {
     pub run: RunRecord,
 }
 
+/// `biped return-map`.
 pub fn run_return_map(a: &ReturnMapArgs) -> Result<()> {
     let mut sc = match config::load_any(&a.scenario)? {
         config::AnyScenario::ThreeLink(sc) => *sc,
