@@ -102,6 +102,21 @@ pub struct BasinArgs {
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
+    /// Told of each point as it completes, besides the progress bar (the Python package's
+    /// `progress=` callable).
+    #[arg(skip)]
+    pub progress: Option<Progress>,
+}
+
+/// A callback told `(done, total)` points as a sweep's points complete, from its worker
+/// threads.
+#[derive(Clone)]
+pub struct Progress(pub std::sync::Arc<dyn Fn(usize, usize) + Send + Sync>);
+
+impl std::fmt::Debug for Progress {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Progress(..)")
+    }
 }
 
 /// `biped benchmark`.
@@ -201,6 +216,10 @@ pub struct ScenarioArgs {
     /// A scenario file (TOML, see scenarios/).
     #[arg(long, value_name = "FILE.toml")]
     pub config: Option<PathBuf>,
+    /// A scenario given as a value, not on the command line (the Python package's): it is
+    /// validated as a file's would be and takes the place of `--scenario` and `--config`.
+    #[arg(skip)]
+    pub value: Option<crate::config::AnyScenario>,
 }
 
 /// Feedback path.
@@ -407,6 +426,9 @@ pub struct InspectArgs {
     /// Scenario file whose robot and model parameters to use.
     #[arg(long, value_name = "FILE.toml")]
     pub config: Option<PathBuf>,
+    /// A scenario given as a value (see [`ScenarioArgs::value`]).
+    #[arg(skip)]
+    pub value: Option<crate::config::AnyScenario>,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,

@@ -63,6 +63,17 @@ pub fn load_any(args: &ScenarioArgs) -> Result<AnyScenario> {
             .map_err(|e| bad_input(format!("{origin}: {e}")))?;
         Ok(AnyScenario::CompassGait(Box::new(sc)))
     };
+    if let Some(v) = &args.value {
+        return match v {
+            AnyScenario::ThreeLink(sc) => {
+                validate(sc)?;
+                Ok(v.clone())
+            }
+            AnyScenario::CompassGait(sc) => {
+                compass((**sc).clone(), &format!("scenario `{}`", sc.name))
+            }
+        };
+    }
     match (&args.scenario, &args.config) {
         (Some(name), None) if name == "compass-gait" => {
             compass(CompassGaitScenario::drake(), "scenario `compass-gait`")
@@ -70,18 +81,25 @@ pub fn load_any(args: &ScenarioArgs) -> Result<AnyScenario> {
         (None, Some(path)) => {
             let text = std::fs::read_to_string(path)
                 .map_err(|e| bad_input(format!("cannot read {}: {e}", path.display())))?;
-            let origin = path.display().to_string();
-            if robot_of(&text, &origin)? == "compass-gait" {
-                let sc: CompassGaitScenario = toml::from_str(&text)
-                    .map_err(|e| bad_input(toml_error_line(&e, &text, &origin)))?;
-                compass(sc, &origin)
-            } else {
-                let sc = parse_scenario_toml(&text, &origin)?;
-                validate_from(&sc, &origin)?;
-                Ok(AnyScenario::ThreeLink(Box::new(sc)))
-            }
+            load_text(&text, &path.display().to_string())
         }
         _ => Ok(AnyScenario::ThreeLink(Box::new(load(args)?))),
+    }
+}
+
+/// A scenario file's text, of any robot, validated; `origin` (the file's name) starts every
+/// message.
+pub fn load_text(text: &str, origin: &str) -> Result<AnyScenario> {
+    if robot_of(text, origin)? == "compass-gait" {
+        let sc: CompassGaitScenario =
+            toml::from_str(text).map_err(|e| bad_input(toml_error_line(&e, text, origin)))?;
+        sc.validate()
+            .map_err(|e| bad_input(format!("{origin}: {e}")))?;
+        Ok(AnyScenario::CompassGait(Box::new(sc)))
+    } else {
+        let sc = parse_scenario_toml(text, origin)?;
+        validate_from(&sc, origin)?;
+        Ok(AnyScenario::ThreeLink(Box::new(sc)))
     }
 }
 

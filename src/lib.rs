@@ -38,7 +38,7 @@ impl std::error::Error for BadInput {}
 macro_rules! outln {
     ($($arg:tt)*) => {{
         use std::io::Write as _;
-        writeln!(std::io::stdout().lock(), $($arg)*)
+        writeln!($crate::output::Stdout, $($arg)*)
             .map_err(|e| anyhow::anyhow!("cannot write to standard output: {e}"))
     }};
 }
@@ -48,7 +48,7 @@ macro_rules! outln {
 macro_rules! out {
     ($($arg:tt)*) => {{
         use std::io::Write as _;
-        write!(std::io::stdout().lock(), $($arg)*)
+        write!($crate::output::Stdout, $($arg)*)
             .map_err(|e| anyhow::anyhow!("cannot write to standard output: {e}"))
     }};
 }

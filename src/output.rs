@@ -66,11 +66,56 @@ pub fn write_json<T: Serialize>(path: &Path, v: &T) -> Result<()> {
     })
 }
 
+std::thread_local! {
+    /// The buffer of [`capture`] on this thread, if it is capturing.
+    static CAPTURED: std::cell::RefCell<Option<Vec<u8>>> = const { std::cell::RefCell::new(None) };
+}
+
+/// What the commands print: the process's standard output, or on a thread inside [`capture`]
+/// its buffer.
+#[derive(Debug)]
+pub struct Stdout;
+
+impl Write for Stdout {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        let captured = CAPTURED.with_borrow_mut(|c| c.as_mut().map(|buf| buf.extend_from_slice(b)));
+        match captured {
+            Some(()) => Ok(b.len()),
+            None => std::io::stdout().lock().write(b),
+        }
+    }
+    fn write_all(&mut self, b: &[u8]) -> std::io::Result<()> {
+        let captured = CAPTURED.with_borrow_mut(|c| c.as_mut().map(|buf| buf.extend_from_slice(b)));
+        match captured {
+            Some(()) => Ok(()),
+            None => std::io::stdout().lock().write_all(b),
+        }
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        match CAPTURED.with_borrow(Option::is_some) {
+            true => Ok(()),
+            false => std::io::stdout().lock().flush(),
+        }
+    }
+}
+
+/// Runs `f` (a command) with what it prints on this thread kept instead of written to standard
+/// output, and returns both: the Python package reads a command's `--json` document this way,
+/// so its results are the command line's bytes.
+pub fn capture<T>(f: impl FnOnce() -> T) -> (T, Vec<u8>) {
+    let outer = CAPTURED.with_borrow_mut(|c| c.replace(Vec::new()));
+    let r = f();
+    let bytes = CAPTURED
+        .with_borrow_mut(|c| std::mem::replace(c, outer))
+        .unwrap_or_default();
+    (r, bytes)
+}
+
 /// Prints a value as one line of compact JSON on standard output, serializing into the stream
 /// rather than into a string.
 pub fn print_json<T: Serialize>(v: &T) -> Result<()> {
     let stdout_error = |e: std::io::Error| anyhow::anyhow!("cannot write to standard output: {e}");
-    let mut out = BufWriter::new(std::io::stdout().lock());
+    let mut out = BufWriter::new(Stdout);
     serde_json::to_writer(&mut out, v).map_err(|e| {
         // A value that fails to serialize (a spooled record that cannot be read back) says why
         // itself; only the stream's own failures are standard output's.

@@ -175,6 +175,7 @@ fn sweep(
     range: std::ops::Range<usize>,
     mut done: BTreeMap<usize, WalkedPoint>,
     checkpoint: Option<&Checkpoint>,
+    progress: Option<&crate::cli::Progress>,
 ) -> Result<(f64, Vec<BasinPoint>)> {
     let todo: Vec<usize> = range.clone().filter(|i| !done.contains_key(i)).collect();
     let bar = if std::io::stdout().is_terminal() {
@@ -189,11 +190,17 @@ fn sweep(
         .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     bar.set_position(done.len() as u64);
+    let total = range.len();
+    let done_count = std::sync::atomic::AtomicUsize::new(done.len());
     let on_point = |w: &WalkedPoint| {
         if let Some(c) = checkpoint {
             c.append(w.index, w);
         }
         bar.inc(1);
+        if let Some(p) = progress {
+            let n = done_count.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            (p.0)(n, total);
+        }
     };
     // The cycle's θ̇1* is only needed to judge the points: find it while they walk (it is not
     // checkpointed: one deterministic walk, found again on resume).
@@ -292,7 +299,15 @@ pub fn run(a: &BasinArgs) -> Result<()> {
         }
         None => (None, BTreeMap::new()),
     };
-    let (cycle, pts) = sweep(&sc, kind, &grid, range.clone(), done, checkpoint.as_ref())?;
+    let (cycle, pts) = sweep(
+        &sc,
+        kind,
+        &grid,
+        range.clone(),
+        done,
+        checkpoint.as_ref(),
+        a.progress.as_ref(),
+    )?;
     let s = summary(
         &prov,
         &sc.name,

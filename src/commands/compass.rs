@@ -63,7 +63,7 @@ fn refuse_loop_options(a: &LoopArgs) -> Result<()> {
 /// Applies the loop options to the compass gait's scenario: those it has (`--sample-rate`, the
 /// rate at which its samples are taken; `--guard`, `--ground-tolerance`) are applied as for
 /// the three-link biped, the others are refused by name.
-fn apply(sc: &CompassGaitScenario, a: &LoopArgs) -> Result<CompassGaitScenario> {
+pub fn apply(sc: &CompassGaitScenario, a: &LoopArgs) -> Result<CompassGaitScenario> {
     refuse_loop_options(a)?;
     let mut sc = sc.clone();
     if let Some(r) = a.sample_rate {
@@ -96,7 +96,7 @@ fn apply(sc: &CompassGaitScenario, a: &LoopArgs) -> Result<CompassGaitScenario> 
 }
 
 /// The provenance of a compass-gait output.
-fn provenance(
+pub fn provenance(
     command: &str,
     options: &impl Serialize,
     sc: &CompassGaitScenario,
@@ -107,13 +107,13 @@ fn provenance(
 }
 
 /// The scenario's loop, or the reason it cannot be built (bad input).
-fn closed_loop(sc: &CompassGaitScenario) -> Result<ClosedLoop<CompassGait>> {
+pub fn closed_loop(sc: &CompassGaitScenario) -> Result<ClosedLoop<CompassGait>> {
     sc.closed_loop()
         .map_err(|e| crate::bad_input(format!("scenario `{}`: {e}", sc.name)))
 }
 
 /// Walks `steps` steps from the scenario's initial state into `hooks`.
-fn walk_into(
+pub fn walk_into(
     lp: &mut ClosedLoop<CompassGait>,
     sc: &CompassGaitScenario,
     steps: usize,
@@ -145,17 +145,19 @@ fn loop_of(sc: &CompassGaitScenario) -> ClosedLoop<CompassGait> {
 }
 
 /// The period-one cycle of a walk, with its pre-impact state.
-#[derive(Serialize)]
-struct Cycle {
+#[derive(Debug, Serialize)]
+pub struct Cycle {
+    /// Period, step length, speed, `θ̇1⁻`.
     #[serde(flatten)]
-    cycle: LimitCycle,
+    pub cycle: LimitCycle,
     /// The pre-impact state on the cycle, `[θ̇_st, θ̇_sw, θ_st, θ_sw]`.
-    pre_impact_state: Vec<f64>,
+    pub pre_impact_state: Vec<f64>,
     /// The post-impact state on the cycle.
-    post_impact_state: Vec<f64>,
+    pub post_impact_state: Vec<f64>,
 }
 
-fn cycle_of(robot: &CompassGait, steps: &[StepRecord<CompassState>]) -> Option<Cycle> {
+/// The cycle of the last steps of a walk, if the last two agree within 1e-9 rad/s.
+pub fn cycle_of(robot: &CompassGait, steps: &[StepRecord<CompassState>]) -> Option<Cycle> {
     let cycle = LimitCycle::detect(steps, 1e-9)?;
     let last = steps.last()?;
     let plus = Robot::impact(robot, &last.x_minus)?.x_plus;

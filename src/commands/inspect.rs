@@ -174,12 +174,13 @@ pub fn print(rep: &InspectReport, json: bool, title: &str) -> Result<()> {
 
 /// `biped inspect`.
 pub fn run(a: &InspectArgs) -> Result<()> {
-    let params = match (&a.scenario, &a.config) {
-        (None, None) => BipedParams::default(),
+    let params = match (&a.scenario, &a.config, &a.value) {
+        (None, None, None) => BipedParams::default(),
         _ => {
             let args = crate::cli::ScenarioArgs {
                 scenario: a.scenario.clone(),
                 config: a.config.clone(),
+                value: a.value.clone(),
             };
             match config::load_any(&args)? {
                 config::AnyScenario::ThreeLink(sc) => sc.model,
