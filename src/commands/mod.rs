@@ -10,6 +10,8 @@ pub mod poincare;
 mod reproduce;
 mod simulate;
 
+pub use simulate::check_args as check_simulate_args;
+
 use crate::cli::{Cli, Command};
 use anyhow::Result;
 use std::path::Path;

@@ -36,7 +36,8 @@ pub struct SimulateReport<'a> {
     pub fingerprint: String,
 }
 
-pub fn run(a: &SimulateArgs) -> Result<()> {
+/// Refuses `--steps` and `--record-every` out of range.
+pub fn check_args(a: &SimulateArgs) -> Result<()> {
     if a.steps == 0 {
         return Err(crate::bad_input("--steps 0: must be >= 1"));
     }
@@ -49,6 +50,11 @@ pub fn run(a: &SimulateArgs) -> Result<()> {
     if a.record_every == 0 {
         return Err(crate::bad_input("--record-every 0: must be >= 1"));
     }
+    Ok(())
+}
+
+pub fn run(a: &SimulateArgs) -> Result<()> {
+    check_args(a)?;
     let mut sc = match config::load_any(&a.scenario)? {
         config::AnyScenario::ThreeLink(sc) => *sc,
         config::AnyScenario::CompassGait(sc) => return super::compass::simulate(&sc, a),
