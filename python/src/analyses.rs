@@ -35,15 +35,21 @@ fn run_command(
     let mut tables = Vec::new();
     if let Some(dir) = out {
         let mut names: Vec<std::path::PathBuf> = std::fs::read_dir(dir)
-            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(format!("{}: {e}", dir.display())))?
+            .map_err(|e| {
+                pyo3::exceptions::PyRuntimeError::new_err(format!("{}: {e}", dir.display()))
+            })?
             .filter_map(|e| e.ok().map(|e| e.path()))
             .filter(|p| p.extension().is_some_and(|x| x == "csv"))
             .collect();
         names.sort();
         for p in names {
-            let stem = p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-            let text = std::fs::read_to_string(&p)
-                .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(format!("{}: {e}", p.display())))?;
+            let stem = p
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let text = std::fs::read_to_string(&p).map_err(|e| {
+                pyo3::exceptions::PyRuntimeError::new_err(format!("{}: {e}", p.display()))
+            })?;
             tables.push((stem, text));
         }
     }
@@ -52,7 +58,11 @@ fn run_command(
 
 /// The document with each CSV table added under its file's stem (`basin`, `lambda`,
 /// `determinants`, `benchmark`, `benchmark-runs`), as a dict of numpy columns.
-fn to_result(py: Python<'_>, doc: &serde_json::Value, tables: &[(String, String)]) -> PyResult<Py<PyAny>> {
+fn to_result(
+    py: Python<'_>,
+    doc: &serde_json::Value,
+    tables: &[(String, String)],
+) -> PyResult<Py<PyAny>> {
     let r = json_to_py(py, doc)?;
     if let Ok(d) = r.bind(py).cast::<PyDict>() {
         for (stem, text) in tables {
@@ -105,7 +115,12 @@ pub fn inspect(
     qdot: Vec<f64>,
     scenario: Option<PyRef<'_, Scenario>>,
 ) -> PyResult<Py<PyAny>> {
-    let join = |v: &[f64]| v.iter().map(|x| format!("{x:?}")).collect::<Vec<_>>().join(",");
+    let join = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{x:?}"))
+            .collect::<Vec<_>>()
+            .join(",")
+    };
     let argv = vec![
         "inspect".to_string(),
         format!("--q={}", join(&q)),
@@ -125,7 +140,11 @@ pub fn inspect(
 /// map, as `determinants.csv`).
 #[pyfunction]
 #[pyo3(signature = (scenario, warmup=30))]
-pub fn observability(py: Python<'_>, scenario: PyRef<'_, Scenario>, warmup: usize) -> PyResult<Py<PyAny>> {
+pub fn observability(
+    py: Python<'_>,
+    scenario: PyRef<'_, Scenario>,
+    warmup: usize,
+) -> PyResult<Py<PyAny>> {
     let dir = temp_dir()?;
     let argv = vec![
         "observability".to_string(),
@@ -359,7 +378,10 @@ fn user_basin(
                 let start = |i: usize| {
                     let (psi, dpsi, theta) = grid.point(sc.gait.psi_d, i);
                     let est = biped_core::control::zero_dynamics_point(&sc.gait, theta).to_vector();
-                    let err = biped_core::analysis::poincare::orientation_error((psi - sc.gait.psi_d, dpsi));
+                    let err = biped_core::analysis::poincare::orientation_error((
+                        psi - sc.gait.psi_d,
+                        dpsi,
+                    ));
                     (est + err, est)
                 };
                 let (cycle, walked) = rayon::join(
@@ -373,7 +395,9 @@ fn user_basin(
                             grid.max_steps,
                             &|_, _, _| {
                                 if let Some(p) = &progress {
-                                    let n = count.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                                    let n = count
+                                        .fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+                                        + 1;
                                     (p.0)(n, total);
                                 }
                             },

@@ -57,7 +57,10 @@ pub fn json_to_py(py: Python<'_>, v: &Value) -> PyResult<Py<PyAny>> {
                     .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
                 return m.into_pyarray(py).into_py_any(py);
             }
-            let items: Vec<Py<PyAny>> = a.iter().map(|x| json_to_py(py, x)).collect::<PyResult<_>>()?;
+            let items: Vec<Py<PyAny>> = a
+                .iter()
+                .map(|x| json_to_py(py, x))
+                .collect::<PyResult<_>>()?;
             PyList::new(py, items)?.into_py_any(py)
         }
         Value::Object(o) => {
@@ -103,10 +106,7 @@ pub fn records_to_columns(py: Python<'_>, rows: &[Value]) -> PyResult<Py<PyAny>>
             let c: Vec<i64> = col.iter().filter_map(|v| v.as_i64()).collect();
             d.set_item(key, c.into_pyarray(py))?;
         } else if col.iter().all(|v| v.is_number() || v.is_null()) {
-            let c: Vec<f64> = col
-                .iter()
-                .map(|v| v.as_f64().unwrap_or(f64::NAN))
-                .collect();
+            let c: Vec<f64> = col.iter().map(|v| v.as_f64().unwrap_or(f64::NAN)).collect();
             d.set_item(key, c.into_pyarray(py))?;
         } else {
             let items: Vec<Py<PyAny>> = col
@@ -131,7 +131,10 @@ pub fn csv_to_columns(py: Python<'_>, text: &str) -> PyResult<Py<PyAny>> {
         .collect();
     let d = PyDict::new(py);
     for (j, name) in header.iter().enumerate() {
-        let cells: Vec<&str> = rows.iter().map(|r| r.get(j).copied().unwrap_or("")).collect();
+        let cells: Vec<&str> = rows
+            .iter()
+            .map(|r| r.get(j).copied().unwrap_or(""))
+            .collect();
         if let Some(ints) = cells
             .iter()
             .map(|c| c.parse::<i64>().ok())

@@ -142,7 +142,8 @@ impl Run {
     #[getter]
     fn report(&self, py: Python<'_>) -> PyResult<Py<PyAny>> {
         let json = py.import("json")?;
-        json.call_method1("loads", (self.json.as_str(),))?.into_py_any(py)
+        json.call_method1("loads", (self.json.as_str(),))?
+            .into_py_any(py)
     }
 
     fn __repr__(&self) -> String {
@@ -217,9 +218,8 @@ fn make_run<S: biped_core::robots::OdeState, U: biped_core::robots::OdeState>(
         outcome: outcome.name().to_string(),
         outcome_detail: json_to_py(
             py,
-            &serde_json::to_value(outcome).map_err(|e| {
-                pyo3::exceptions::PyRuntimeError::new_err(e.to_string())
-            })?,
+            &serde_json::to_value(outcome)
+                .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?,
         )?,
         limit_cycle: json_to_py(py, limit_cycle)?,
         fingerprint,
@@ -295,7 +295,11 @@ impl UserObserver {
 /// Refuses true-state feedback with a Python observer, and makes `config::apply` treat the run
 /// as one with an observer (so the sensor options are accepted): the message is the CLI's for
 /// `--feedback true-state --observer NAME`.
-pub(crate) fn observer_flags(user: bool, sc: &biped_core::scenario::Scenario, a: &mut biped::cli::LoopArgs) -> anyhow::Result<()> {
+pub(crate) fn observer_flags(
+    user: bool,
+    sc: &biped_core::scenario::Scenario,
+    a: &mut biped::cli::LoopArgs,
+) -> anyhow::Result<()> {
     if !user {
         return Ok(());
     }
@@ -305,7 +309,9 @@ pub(crate) fn observer_flags(user: bool, sc: &biped_core::scenario::Scenario, a:
         ));
     }
     if a.observer.is_none() && sc.feedback == biped_core::scenario::FeedbackKind::TrueState {
-        a.observer = Some(biped::cli::ObserverArg(biped_core::observer::registry::OBSERVERS.first().copied()));
+        a.observer = Some(biped::cli::ObserverArg(
+            biped_core::observer::registry::OBSERVERS.first().copied(),
+        ));
     }
     Ok(())
 }
@@ -358,7 +364,9 @@ pub fn simulate(
         AnyScenario::ThreeLink(mut sc) => {
             let raised: Raised = Default::default();
             let obs = user.instance(py)?;
-            let ctl = controller.filter(|c| !c.is_none()).map(|c| c.clone().unbind());
+            let ctl = controller
+                .filter(|c| !c.is_none())
+                .map(|c| c.clone().unbind());
             let user_code = obs.is_some() || ctl.is_some();
             let prepared = crate::guarded(|| {
                 observer_flags(obs.is_some(), &sc, &mut a.run)?;
@@ -367,7 +375,12 @@ pub fn simulate(
                     .closed_loop(kind)
                     .map_err(|e| biped::bad_input(format!("scenario `{}`: {e}", sc.name)))?;
                 let outputs = DecouplingController::for_robot(&sc.robot()?, sc.controller)?;
-                Ok((kind, std::mem::replace(&mut lp.feedback, Feedback::TrueState), lp, outputs))
+                Ok((
+                    kind,
+                    std::mem::replace(&mut lp.feedback, Feedback::TrueState),
+                    lp,
+                    outputs,
+                ))
             })
             .map_err(crate::to_py_err)?;
             let (kind, feedback, mut lp, outputs) = prepared;

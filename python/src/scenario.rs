@@ -125,9 +125,12 @@ impl Scenario {
                 let key: String = k.extract()?;
                 let value = to_toml(&key, &x)?;
                 let parts: Vec<&str> = key.split('.').collect();
-                let (last, path) = parts.split_last().filter(|(l, _)| !l.is_empty()).ok_or_else(
-                    || PyValueError::new_err(format!("replace: `{key}`: an empty key")),
-                )?;
+                let (last, path) = parts
+                    .split_last()
+                    .filter(|(l, _)| !l.is_empty())
+                    .ok_or_else(|| {
+                        PyValueError::new_err(format!("replace: `{key}`: an empty key"))
+                    })?;
                 let mut table = v
                     .as_table_mut()
                     .ok_or_else(|| PyValueError::new_err("replace: the scenario is not a table"))?;

@@ -5,8 +5,8 @@
 //! `StateObserver` is not (`biped_core::observer::Measurement` is built only by the sensor).
 
 use biped_core::control::{ControlError, ControlOutput, Controller, DecouplingController};
-use biped_core::observer::{Measurement as CoreMeasurement, ObserverDiagnostics, ObserverFault};
 use biped_core::observer::StateObserver;
+use biped_core::observer::{Measurement as CoreMeasurement, ObserverDiagnostics, ObserverFault};
 use biped_core::robots::three_link::StateVector;
 use nalgebra::Vector2;
 use pyo3::prelude::*;
@@ -39,10 +39,15 @@ impl Measurement {
     /// does not use velocities.
     #[getter]
     fn qdot(&self, py: Python<'_>) -> PyResult<Option<Py<PyAny>>> {
-        self.qdot.map(|v| crate::convert::vector(py, &v)).transpose()
+        self.qdot
+            .map(|v| crate::convert::vector(py, &v))
+            .transpose()
     }
     fn __repr__(&self) -> String {
-        format!("Measurement(t={}, q={:?}, qdot={:?})", self.t, self.q, self.qdot)
+        format!(
+            "Measurement(t={}, q={:?}, qdot={:?})",
+            self.t, self.q, self.qdot
+        )
     }
 }
 
