@@ -220,11 +220,21 @@ def test_basin_is_biped_basin_and_reports_progress(biped_cli):
         bo.basin("paper-smo", grid="2x2")
 
 
-def test_benchmark_quick_runs_the_matrix():
+def test_benchmark_quick_is_biped_benchmark(biped_cli):
     rep = bo.benchmark(quick=True)
+    doc = json.loads(biped_cli("benchmark", "--quick", "--json"))
+    assert rep["fingerprint"] == doc["fingerprint"]
+    assert tolist({k: v for k, v in rep.items() if k not in ("benchmark", "benchmark-runs")}) == doc
     cells = rep["benchmark"]
-    assert len({len(v) for v in cells.values()}) == 1
-    assert "fingerprint" in json.dumps(tolist({k: v for k, v in rep.items() if isinstance(v, (str, int, float))})) or rep
+    assert len({len(v) for v in cells.values()}) == 1 and len(cells["walks"]) == len(doc["cells"])
+    assert len(rep["benchmark-runs"]["estimator"]) == doc["total_runs"]
+
+
+def test_the_package_ships_its_type_stubs():
+    from pathlib import Path
+
+    here = Path(bo.__file__).parent
+    assert (here / "_core.pyi").is_file() and (here / "py.typed").is_file()
 
 
 # --- errors ---------------------------------------------------------------------------------
