@@ -31,7 +31,9 @@ fn main() {
     for _ in 0..repeats {
         let t = Instant::now();
         // What one `simulate` call does: build the loop, walk, keep the records.
-        let mut lp = sc.closed_loop(FeedbackKind::SMO).expect("the paper's scenario builds");
+        let mut lp = sc
+            .closed_loop(FeedbackKind::SMO)
+            .expect("the paper's scenario builds");
         let mut hooks = Count(0, Recorder::new(10));
         let s = lp.run(&sc.initial_true().to_vector(), 10, &mut hooks);
         std::hint::black_box(&s);
@@ -41,6 +43,7 @@ fn main() {
     times.sort_by(f64::total_cmp);
     println!(
         "{{\"median_s\": {}, \"min_s\": {}, \"repeats\": {repeats}, \"samples\": {samples}}}",
-        times[repeats / 2], times[0]
+        times[repeats / 2],
+        times[0]
     );
 }
