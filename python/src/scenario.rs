@@ -152,7 +152,22 @@ impl Scenario {
         let text = toml::to_string(&v)
             .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
         let origin = format!("replace({})", keys.join(", "));
-        let inner = config::load_text(&text, &origin).map_err(crate::to_py_err)?;
+        let inner = config::load_text(&text, &origin).map_err(|e| {
+            // The line and column are of the text written from the scenario, not the user's:
+            // the key path that follows names the field.
+            let msg = e.to_string();
+            let rest = msg.strip_prefix(&origin).unwrap_or(&msg);
+            let located = rest
+                .strip_prefix(':')
+                .and_then(|r| r.split_once(':'))
+                .filter(|(l, _)| l.chars().all(|c| c.is_ascii_digit()))
+                .and_then(|(_, r)| r.split_once(':'))
+                .filter(|(c, _)| c.chars().all(|c| c.is_ascii_digit()));
+            match (located, e.downcast_ref::<biped::BadInput>()) {
+                (Some((_, tail)), Some(_)) => PyValueError::new_err(format!("{origin}:{tail}")),
+                _ => crate::to_py_err(e),
+            }
+        })?;
         Ok(Self { inner })
     }
 

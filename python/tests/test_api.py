@@ -54,7 +54,7 @@ def test_replace_sets_dotted_keys_and_validates():
     assert sc.to_dict()["model"]["m3"] != 20.0, "replace must not change the original"
     with pytest.raises(ValueError, match=r"\[model\] invalid parameter `m1` = -1: must be > 0"):
         sc.replace(**{"model.m1": -1.0})
-    with pytest.raises(ValueError, match="unknown field `m9`"):
+    with pytest.raises(ValueError, match=r"^replace\(model.m9=1.0\): in `model`: unknown field `m9`"):
         sc.replace(**{"model.m9": 1.0})
     with pytest.raises(ValueError, match="no table `nope`"):
         sc.replace(**{"nope.x": 1.0})
