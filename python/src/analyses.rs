@@ -143,7 +143,7 @@ pub fn inspect(
 pub fn observability(
     py: Python<'_>,
     scenario: PyRef<'_, Scenario>,
-    warmup: usize,
+    warmup: i64,
 ) -> PyResult<Py<PyAny>> {
     let dir = temp_dir()?;
     let argv = vec![
@@ -184,7 +184,7 @@ pub fn poincare(
     observer: Option<&Bound<'_, PyAny>>,
     from_: f64,
     to: f64,
-    points: usize,
+    points: i64,
     psi_error: Option<f64>,
     dpsi_error: Option<f64>,
     options: Option<&Bound<'_, PyDict>>,
@@ -266,7 +266,7 @@ pub fn basin(
     scenario: PyRef<'_, Scenario>,
     observer: Option<&Bound<'_, PyAny>>,
     grid: &str,
-    max_steps: usize,
+    max_steps: i64,
     progress: Option<&Bound<'_, PyAny>>,
     options: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<Py<PyAny>> {

@@ -335,8 +335,8 @@ pub fn simulate(
     scenario: PyRef<'_, Scenario>,
     observer: Option<&Bound<'_, PyAny>>,
     controller: Option<&Bound<'_, PyAny>>,
-    steps: usize,
-    record_every: usize,
+    steps: i64,
+    record_every: i64,
     options: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<Run> {
     let mut argv = vec![
@@ -350,6 +350,8 @@ pub fn simulate(
         unreachable!("`simulate` parses as the simulate command")
     };
     biped::commands::check_simulate_args(&a).map_err(crate::to_py_err)?;
+    // As parsed (and checked) by the CLI: a negative count is its parse error.
+    let (steps, record_every) = (a.steps, a.record_every);
     a.scenario = scenario.args();
     let inner = config::load_any(&a.scenario).map_err(crate::to_py_err)?;
     match inner {

@@ -146,13 +146,14 @@ def test_simulate_options_are_checked_with_the_cli_messages():
         (dict(feedback="true-state", noise=1e-3), "--noise: no effect with true-state feedback"),
         (dict(ground_tolerance=0.01), "--ground-tolerance 0.01: only the contact guard"),
         (dict(steps=0), "--steps 0: must be >= 1"),
+        (dict(steps=-1), "unexpected argument '--steps=-1'|invalid value '-1' for '--steps <STEPS>'"),
         (dict(encoder_counts=0), "--encoder-counts 0: must be >= 1"),
         (dict(differentiator="levant"), "--differentiator: the velocities are measured"),
     ]
     for kwargs, msg in cases:
         with pytest.raises(ValueError) as e:
             bo.simulate(sc, **kwargs)
-        assert msg in str(e.value), (kwargs, str(e.value))
+        assert any(m in str(e.value) for m in msg.split("|")), (kwargs, str(e.value))
     with pytest.raises(ValueError, match="the compass gait is passive"):
         bo.simulate("compass-gait", friction=1.0)
 
@@ -249,3 +250,25 @@ def test_no_panic_crosses_into_python():
         assert run.outcome != "walking"
     except Exception as e:  # noqa: BLE001
         assert isinstance(e, (ValueError, RuntimeError))
+
+
+def test_the_gil_is_released_while_rust_runs():
+    # A 40-step walk takes a fraction of a second in Rust; the main thread keeps counting
+    # meanwhile only if the call released the GIL.
+    import threading
+
+    done = threading.Event()
+    out = {}
+
+    def walk():
+        out["run"] = bo.simulate("paper-smo", observer="smo", steps=40)
+        done.set()
+
+    th = threading.Thread(target=walk)
+    count = 0
+    th.start()
+    while not done.is_set():
+        count += 1
+    th.join()
+    assert out["run"].steps_completed == 40
+    assert count > 10_000, count
