@@ -44,6 +44,8 @@ struct GaitReport<'a> {
     gait: &'a RabbitGait,
 }
 
+/// `biped gait`: reruns RABBIT's gait optimisation and prints the scenario with the gait, or
+/// its report with `--json`.
 pub fn run(a: &GaitArgs) -> Result<()> {
     let sc = match config::load_any(&a.scenario)? {
         AnyScenario::Rabbit(sc) => *sc,

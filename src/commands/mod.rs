@@ -1,15 +1,17 @@
 //! One module per subcommand.
 
-mod basin;
+pub mod basin;
 mod bench;
-mod benchmark;
-mod compass;
-mod gait;
-mod inspect;
-mod observability;
-mod poincare;
+pub mod benchmark;
+pub mod compass;
+pub mod gait;
+pub mod inspect;
+pub mod observability;
+pub mod poincare;
 mod reproduce;
 mod simulate;
+
+pub use simulate::check_args as check_simulate_args;
 
 use crate::cli::{Cli, Command};
 use anyhow::Result;
