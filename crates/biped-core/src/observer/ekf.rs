@@ -555,25 +555,36 @@ impl EkfObserver {
 
     /// Non-finite estimate or covariance, or a variance that is not positive: a fault.
     fn check(&self) -> Result<(), ObserverFault> {
-        if !self.x_hat.iter().all(|v| v.is_finite()) {
-            return Err(fault("non-finite estimate", &self.x_hat));
-        }
-        if !self.p.iter().all(|v| v.is_finite()) {
-            return Err(fault("non-finite covariance", &self.x_hat));
-        }
-        if let Some(i) = (0..6).find(|&i| self.p[(i, i)] <= 0.0) {
-            return Err(ObserverFault {
-                cause: format!(
-                    "covariance lost positive definiteness: P[{i}][{i}] = {:e}",
-                    self.p[(i, i)]
-                ),
-            });
-        }
-        Ok(())
+        check_filter(&self.x_hat, &self.p, 6, &self.x_hat)
     }
 }
 
-fn fault(what: &str, x: &StateVector) -> ObserverFault {
+/// A filter's state `xi` and covariance `p` (any size `N`) checked: every entry finite and
+/// the first `positive` variances positive; `x_hat` is the state the fault shows.
+pub(crate) fn check_filter<const N: usize>(
+    xi: &SVector<f64, N>,
+    p: &SMatrix<f64, N, N>,
+    positive: usize,
+    x_hat: &StateVector,
+) -> Result<(), ObserverFault> {
+    if !xi.iter().all(|v| v.is_finite()) {
+        return Err(fault("non-finite estimate", x_hat));
+    }
+    if !p.iter().all(|v| v.is_finite()) {
+        return Err(fault("non-finite covariance", x_hat));
+    }
+    if let Some(i) = (0..positive).find(|&i| p[(i, i)] <= 0.0) {
+        return Err(ObserverFault {
+            cause: format!(
+                "covariance lost positive definiteness: P[{i}][{i}] = {:e}",
+                p[(i, i)]
+            ),
+        });
+    }
+    Ok(())
+}
+
+pub(crate) fn fault(what: &str, x: &StateVector) -> ObserverFault {
     ObserverFault {
         cause: format!("{what} (x̂ = {:?})", x.as_slice()),
     }

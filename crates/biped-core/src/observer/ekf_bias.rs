@@ -36,9 +36,9 @@
 //! `w`: the random walk lets it vary within the step).
 
 use super::ekf::{
-    CONTACT_VARIANCE_FAULT, EkfParams, MeasurementNoise, contact_height_variance, contact_update,
-    foot_height_gradient, impact_widening, impact_with_jacobian, joseph_update, process_noise,
-    rk4_with_jacobian, symmetrise,
+    CONTACT_VARIANCE_FAULT, EkfParams, MeasurementNoise, check_filter, contact_height_variance,
+    contact_update, fault, foot_height_gradient, impact_widening, impact_with_jacobian,
+    joseph_update, process_noise, rk4_with_jacobian, symmetrise,
 };
 use super::{GainError, Measurement, ObserverDiagnostics, ObserverFault, StateObserver};
 use crate::control::generalised;
@@ -241,30 +241,9 @@ impl EkfBiasObserver {
     }
 
     fn check(&self) -> Result<(), ObserverFault> {
-        let x = self.x();
-        if !self.xi.iter().all(|v| v.is_finite()) {
-            return Err(fault("non-finite estimate", &x));
-        }
-        if !self.p.iter().all(|v| v.is_finite()) {
-            return Err(fault("non-finite covariance", &x));
-        }
         // With `actuated_only` the third force component is known exactly: variance 0.
         let n = if self.bias.actuated_only { 8 } else { 9 };
-        if let Some(i) = (0..n).find(|&i| self.p[(i, i)] <= 0.0) {
-            return Err(ObserverFault {
-                cause: format!(
-                    "covariance lost positive definiteness: P[{i}][{i}] = {:e}",
-                    self.p[(i, i)]
-                ),
-            });
-        }
-        Ok(())
-    }
-}
-
-fn fault(what: &str, x: &StateVector) -> ObserverFault {
-    ObserverFault {
-        cause: format!("{what} (x̂ = {:?})", x.as_slice()),
+        check_filter(&self.xi, &self.p, n, &self.x())
     }
 }
 
