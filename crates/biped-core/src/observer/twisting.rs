@@ -112,9 +112,12 @@ impl Default for AdaptiveGains {
             // A tenth of the paper's step (about 0.5 s): the gains come back within a fraction
             // of a step when the error leaves its band.
             time_constant: 0.05,
-            // λ_m = 0.1, λ_M = 0.5 on the paper's gains: with them (constant) observer 1
-            // started at the true state walks 20 steps on 4096-count encoders with
-            // differentiated velocities, and 10 times less falls (docs/decisions.md §22).
+            // λ_m = 0.1, λ_M = 0.5 on the paper's gains: in a probe run under the angle guard,
+            // observer 1 with these constant gains, started at the true state, walked 20 steps
+            // on 4096-count encoders with differentiated velocities, and with gains 10 times
+            // smaller fell. That guard turned out not to judge the estimate (the same observer
+            // "walks" 60 steps there with e_ψ = 0.77 rad at the impacts; docs/decisions.md §22),
+            // so the floor rests on a weak probe; it is the one number taken from a run.
             min_scale: 0.01,
         }
     }
