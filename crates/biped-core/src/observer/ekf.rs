@@ -447,19 +447,61 @@ pub(crate) fn impact_with_jacobian(
     Some((x_plus, jd))
 }
 
-/// The widening of the impact covariance for a contact sensed up to `contact_delay` late,
-/// plus the impact model's own velocity variance `impact_velocity_var` (module documentation):
-/// `(velocity, angle)` variances added to each coordinate.
-pub(crate) fn impact_widening(contact_delay: f64, impact_velocity_var: f64) -> (f64, f64) {
+/// Widens the covariance `p` just after the impact map (any state size `N`, the state's first
+/// six entries `[q̇; q]`) for a contact sensed up to `contact_delay` late, plus the impact
+/// model's own velocity variance `impact_velocity_var` (module documentation).
+pub(crate) fn widen_for_late_contact<const N: usize>(
+    p: &mut SMatrix<f64, N, N>,
+    contact_delay: f64,
+    impact_velocity_var: f64,
+) {
     // A contact sensed up to `τ` late: the estimate crossed the impact map at the wrong
     // instant, by an unknown `u τ` with `u` uniform in [0, 1]; its velocities are off by at
     // most the accelerations' change times that, its angles by the velocity jump times it
     // (variances `(bound τ)² / 3`).
     let tau = contact_delay;
-    (
-        impact_velocity_var + (2.0 * JOINT_ACCELERATION_BOUND * tau).powi(2) / 3.0,
-        (IMPACT_VELOCITY_JUMP_BOUND * tau).powi(2) / 3.0,
-    )
+    let qd = impact_velocity_var + (2.0 * JOINT_ACCELERATION_BOUND * tau).powi(2) / 3.0;
+    let qa = (IMPACT_VELOCITY_JUMP_BOUND * tau).powi(2) / 3.0;
+    for i in 0..3 {
+        p[(i, i)] += qd;
+        p[(i + 3, i + 3)] += qa;
+    }
+}
+
+/// The update with one sample of the encoders (any state size `N`, the state's first six
+/// entries `[q̇; q]`): the joint angles, and the joint velocities when the measurement carries
+/// them, with the variances of `noise`.
+pub(crate) fn encoder_update<const N: usize>(
+    x: &mut SVector<f64, N>,
+    p: &mut SMatrix<f64, N, N>,
+    m: &Measurement,
+    noise: &MeasurementNoise,
+) -> Result<(), ObserverFault> {
+    let (ra, rv) = (noise.angle, noise.velocity);
+    let res = match m.qdot_rel {
+        Some(v) => joseph_update(
+            x,
+            p,
+            [3, 4, 0, 1],
+            [m.q_rel[0], m.q_rel[1], v[0], v[1]],
+            [ra, ra, rv, rv],
+            [true, true, false, false],
+        ),
+        None => joseph_update(
+            x,
+            p,
+            [3, 4],
+            [m.q_rel[0], m.q_rel[1]],
+            [ra, ra],
+            [true, true],
+        ),
+    };
+    res.map_err(|()| {
+        fault(
+            "innovation covariance H P Hᵀ + R not positive definite",
+            &x.fixed_rows::<6>(0).into_owned(),
+        )
+    })
 }
 
 impl EkfObserver {
@@ -534,23 +576,6 @@ impl EkfObserver {
         self.x_hat = x_next;
         self.p = p;
         Ok(())
-    }
-
-    /// The measurement update with `M` measured coordinates `idx` of the state, values `y`,
-    /// variances `r`, angle or not (innovation modulo 2π).
-    fn correct<const M: usize>(
-        &mut self,
-        idx: [usize; M],
-        y: [f64; M],
-        r: [f64; M],
-        angle: [bool; M],
-    ) -> Result<(), ObserverFault> {
-        joseph_update(&mut self.x_hat, &mut self.p, idx, y, r, angle).map_err(|()| {
-            fault(
-                "innovation covariance H P Hᵀ + R not positive definite",
-                &self.x_hat,
-            )
-        })
     }
 
     /// Non-finite estimate or covariance, or a variance that is not positive: a fault.
@@ -674,16 +699,7 @@ impl StateObserver for EkfObserver {
     ) -> Result<(), ObserverFault> {
         self.predict(torque, dt)?;
         self.measured = true;
-        let (ra, rv) = (self.noise.angle, self.noise.velocity);
-        match m.qdot_rel {
-            Some(v) => self.correct(
-                [3, 4, 0, 1],
-                [m.q_rel[0], m.q_rel[1], v[0], v[1]],
-                [ra, ra, rv, rv],
-                [true, true, false, false],
-            )?,
-            None => self.correct([3, 4], [m.q_rel[0], m.q_rel[1]], [ra, ra], [true, true])?,
-        }
+        encoder_update(&mut self.x_hat, &mut self.p, m, &self.noise)?;
         self.check()
     }
 
@@ -698,14 +714,11 @@ impl StateObserver for EkfObserver {
         let (x_plus, jd) = impact_with_jacobian(&self.model, &x_minus)
             .ok_or_else(|| fault("impact map singular at the estimate", &x_minus))?;
         let mut p = jd * self.p * jd.transpose();
-        let (qd, qa) = impact_widening(
+        widen_for_late_contact(
+            &mut p,
             self.noise.contact_delay,
             self.params.impact_velocity_std.powi(2),
         );
-        for i in 0..3 {
-            p[(i, i)] += qd;
-            p[(i + 3, i + 3)] += qa;
-        }
         symmetrise(&mut p);
         self.x_hat = x_plus;
         self.p = p;
@@ -872,8 +885,15 @@ mod tests {
         let x = o.x_hat;
         let y = [x[3] + 1e-3, x[4] - 2e-3, x[0] + 0.1, x[1] - 0.2];
         let r = [1e-8, 1e-8, 1e-4, 1e-4];
-        o.correct([3, 4, 0, 1], y, r, [true, true, false, false])
-            .unwrap();
+        joseph_update(
+            &mut o.x_hat,
+            &mut o.p,
+            [3, 4, 0, 1],
+            y,
+            r,
+            [true, true, false, false],
+        )
+        .unwrap();
         let mut h = SMatrix::<f64, 4, 6>::zeros();
         for (row, col) in [3, 4, 0, 1].into_iter().enumerate() {
             h[(row, col)] = 1.0;

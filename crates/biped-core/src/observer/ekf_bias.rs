@@ -37,8 +37,8 @@
 
 use super::ekf::{
     CONTACT_VARIANCE_FAULT, EkfParams, MeasurementNoise, check_filter, contact_height_variance,
-    contact_update, fault, foot_height_gradient, impact_widening, impact_with_jacobian,
-    joseph_update, process_noise, rk4_with_jacobian, symmetrise,
+    contact_update, encoder_update, fault, foot_height_gradient, impact_with_jacobian,
+    process_noise, rk4_with_jacobian, symmetrise, widen_for_late_contact,
 };
 use super::{GainError, Measurement, ObserverDiagnostics, ObserverFault, StateObserver};
 use crate::control::generalised;
@@ -272,31 +272,7 @@ impl StateObserver for EkfBiasObserver {
     ) -> Result<(), ObserverFault> {
         self.predict(torque, dt)?;
         self.measured = true;
-        let (ra, rv) = (self.noise.angle, self.noise.velocity);
-        let res = match m.qdot_rel {
-            Some(v) => joseph_update(
-                &mut self.xi,
-                &mut self.p,
-                [3, 4, 0, 1],
-                [m.q_rel[0], m.q_rel[1], v[0], v[1]],
-                [ra, ra, rv, rv],
-                [true, true, false, false],
-            ),
-            None => joseph_update(
-                &mut self.xi,
-                &mut self.p,
-                [3, 4],
-                [m.q_rel[0], m.q_rel[1]],
-                [ra, ra],
-                [true, true],
-            ),
-        };
-        res.map_err(|()| {
-            fault(
-                "innovation covariance H P Hᵀ + R not positive definite",
-                &self.x(),
-            )
-        })?;
+        encoder_update(&mut self.xi, &mut self.p, m, &self.noise)?;
         self.check()
     }
 
@@ -315,14 +291,11 @@ impl StateObserver for EkfBiasObserver {
         let mut j = Matrix9::identity();
         j.fixed_view_mut::<6, 6>(0, 0).copy_from(&jd);
         let mut p = j * self.p * j.transpose();
-        let (qd, qa) = impact_widening(
+        widen_for_late_contact(
+            &mut p,
             self.noise.contact_delay,
             self.params.impact_velocity_std.powi(2),
         );
-        for i in 0..3 {
-            p[(i, i)] += qd;
-            p[(i + 3, i + 3)] += qa;
-        }
         symmetrise(&mut p);
         self.xi.fixed_rows_mut::<6>(0).copy_from(&x_plus);
         self.p = p;
