@@ -270,3 +270,20 @@ pub fn no_cycle_message(
         format!("no period-one cycle detected ({differ})")
     }
 }
+
+/// A progress bar of `len` units in the style `template`, drawn on standard error (where
+/// indicatif draws) when that is a terminal, hidden otherwise (a pipe, a file, the tests),
+/// where it costs nothing.
+pub fn progress_bar(len: u64, template: &str) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    let bar = if std::io::stderr().is_terminal() {
+        indicatif::ProgressBar::new(len)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(template)
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    bar
+}

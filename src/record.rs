@@ -11,11 +11,11 @@ use crate::output::{fmt_num, temporary_for};
 use anyhow::{Context, Result};
 use biped_core::robots::OdeState;
 use biped_core::simulate::{Sample, SimHooks, StepRecord};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use serde::ser::{Error as _, SerializeSeq};
 use serde::{Serialize, Serializer};
 use std::fs::File;
-use std::io::{IsTerminal, Read, Seek, SeekFrom, Write};
+use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 /// The columns of one trajectory row, computed from a sample.
@@ -410,17 +410,10 @@ struct Progress {
 
 impl Progress {
     fn new(steps: usize) -> Self {
-        let bar = if std::io::stderr().is_terminal() {
-            ProgressBar::new(steps as u64)
-        } else {
-            ProgressBar::hidden()
-        };
-        bar.set_style(
-            ProgressStyle::with_template(
-                // Within 80 columns for 100 000 steps and hours of simulated time.
-                "simulate {bar:20} {pos}/{len} steps, {msg} s simulated, ETA {eta}",
-            )
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        let bar = crate::output::progress_bar(
+            steps as u64,
+            // Within 80 columns for 100 000 steps and hours of simulated time.
+            "simulate {bar:20} {pos}/{len} steps, {msg} s simulated, ETA {eta}",
         );
         bar.set_message("0.0");
         Self { bar, samples: 0 }

@@ -9,10 +9,8 @@ use crate::output::{check_csv_header, fmt_num, upgrade_csv_header, write_atomic,
 use anyhow::{Context, Result, bail};
 use biped_core::analysis::basin::{self, BasinGrid, BasinPoint, WalkedPoint};
 use biped_core::scenario::{FeedbackKind, Scenario};
-use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::io::IsTerminal;
 use std::path::Path;
 
 /// The checkpoint of a basin sweep in its `--out` directory.
@@ -178,16 +176,9 @@ fn sweep(
     progress: Option<&crate::cli::Progress>,
 ) -> Result<(f64, Vec<BasinPoint>)> {
     let todo: Vec<usize> = range.clone().filter(|i| !done.contains_key(i)).collect();
-    let bar = if std::io::stdout().is_terminal() {
-        ProgressBar::new(range.len() as u64)
-    } else {
-        ProgressBar::hidden()
-    };
-    bar.set_style(
-        ProgressStyle::with_template(
-            "basin {bar:40} {pos}/{len} points, {elapsed} elapsed, ETA {eta}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    let bar = crate::output::progress_bar(
+        range.len() as u64,
+        "basin {bar:40} {pos}/{len} points, {elapsed} elapsed, ETA {eta}",
     );
     bar.set_position(done.len() as u64);
     let total = range.len();

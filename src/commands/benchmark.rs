@@ -12,10 +12,8 @@ use crate::fingerprint::{Provenance, RunRecord};
 use crate::output::{fmt_num, write_atomic, write_json};
 use anyhow::{Result, bail};
 use biped_core::analysis::benchmark::{self, CellSummary, Matrix, RunResult};
-use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::io::IsTerminal;
 use std::path::Path;
 
 /// The checkpoint file in `--out`.
@@ -259,16 +257,9 @@ pub fn run(a: &BenchmarkArgs) -> Result<()> {
         None => (None, BTreeMap::new()),
     };
     let todo: Vec<usize> = range.clone().filter(|i| !done.contains_key(i)).collect();
-    let bar = if std::io::stderr().is_terminal() {
-        ProgressBar::new(range.len() as u64)
-    } else {
-        ProgressBar::hidden()
-    };
-    bar.set_style(
-        ProgressStyle::with_template(
-            "benchmark {bar:40} {pos}/{len} runs, {elapsed} elapsed, ETA {eta}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    let bar = crate::output::progress_bar(
+        range.len() as u64,
+        "benchmark {bar:40} {pos}/{len} runs, {elapsed} elapsed, ETA {eta}",
     );
     bar.set_position(done.len() as u64);
     let on_run = |r: &IndexedRun| {

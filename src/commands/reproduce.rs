@@ -8,9 +8,7 @@ use crate::figures::{self, FIGURES};
 use crate::output::write_json;
 use crate::report;
 use anyhow::{Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
-use std::io::IsTerminal;
 use std::time::Instant;
 
 pub fn run(a: &ReproduceArgs) -> Result<()> {
@@ -20,18 +18,14 @@ pub fn run(a: &ReproduceArgs) -> Result<()> {
     let settings = computed::Settings::new(a.quick);
     // Figures, the animation and the frame strip count as units too.
     let units = settings.work_units() + FIGURES.len() as u64 + 2;
-    let bar = if std::io::stdout().is_terminal() {
-        let b = ProgressBar::new(units);
-        b.set_style(
-            ProgressStyle::with_template("{spinner} {msg:<22} [{bar:40}] {pos}/{len} {elapsed}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar())
-                .progress_chars("=> "),
-        );
-        b.enable_steady_tick(std::time::Duration::from_millis(200));
-        b
-    } else {
-        ProgressBar::hidden()
-    };
+    let bar = crate::output::progress_bar(
+        units,
+        "{spinner} {msg:<22} [{bar:40}] {pos}/{len} {elapsed}",
+    );
+    if !bar.is_hidden() {
+        bar.set_style(bar.style().progress_chars("=> "));
+        bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    }
     bar.set_message("simulating");
     let d = computed::compute(settings, &bar)?;
     bar.set_message("drawing figures");
