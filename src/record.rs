@@ -406,6 +406,9 @@ const PROGRESS_SAMPLES: usize = 1024;
 struct Progress {
     bar: ProgressBar,
     samples: usize,
+    /// Whether the bar draws, asked once: the loop asks at every sample whether the hooks want
+    /// it, and indicatif's `is_hidden` takes a lock (1.6 % of a true-state walk's time).
+    visible: bool,
 }
 
 impl Progress {
@@ -416,11 +419,12 @@ impl Progress {
             "simulate {bar:20} {pos}/{len} steps, {msg} s simulated, ETA {eta}",
         );
         bar.set_message("0.0");
-        Self { bar, samples: 0 }
-    }
-
-    fn visible(&self) -> bool {
-        !self.bar.is_hidden()
+        let visible = !bar.is_hidden();
+        Self {
+            bar,
+            samples: 0,
+            visible,
+        }
     }
 
     fn sample(&mut self, t: f64) {
@@ -477,7 +481,7 @@ impl<'a, S: OdeState, U: OdeState> RunRecorder<'a, S, U> {
 
 impl<S: OdeState, U: OdeState> SimHooks<S, U> for RunRecorder<'_, S, U> {
     fn wants_samples(&self) -> bool {
-        self.trajectory.is_some() || self.progress.visible()
+        self.trajectory.is_some() || self.progress.visible
     }
     fn sample(&mut self, s: &Sample<S, U>) {
         if let Some(t) = &mut self.trajectory {
