@@ -3,11 +3,11 @@
 
 use super::{
     GROUND, LEG_A, LEG_B, STICK_COLUMNS, STICK_HAT_COLUMNS, Stick, TORSO, legs, offset_of, offsets,
-    stick,
+    smil, stick,
 };
 use crate::computed::{Computed, Run, capitalized};
 use crate::figures::style::{self, render};
-use crate::output::{fmt_num, write_atomic, write_csv};
+use crate::output::{write_atomic, write_csv};
 use anyhow::Result;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -77,15 +77,9 @@ fn frames_csv(path: &Path, frames: &[Frame]) -> Result<()> {
     )
 }
 
-/// One decimal of a pixel: the SVG's coordinates.
-fn px(v: f64) -> String {
-    let r = (v * 10.0).round() / 10.0;
-    fmt_num(if r == 0.0 { 0.0 } else { r })
-}
-
 /// `walk_animation.svg`: the first steps of observer 2's walk, true robot solid, estimated
-/// robot dashed, animated with SMIL `<animate>` on the line coordinates (plays in browsers,
-/// also from file://). Also writes `walk_animation.csv`.
+/// robot dashed, animated with SMIL `<animate>` on the line coordinates ([`smil`]). Also writes
+/// `walk_animation.csv`.
 pub fn animation(d: &Computed, dir: &Path) -> Result<()> {
     let run = &d.walk_sbs;
     let fr = frames(run, ANIM_DT)?;
@@ -93,118 +87,62 @@ pub fn animation(d: &Computed, dir: &Path) -> Result<()> {
         anyhow::bail!("{}'s walk recorded no samples", run.label());
     }
     frames_csv(&dir.join("walk_animation.csv"), &fr)?;
-    let (x0, x1, z0, z1) = (-0.7, 2.1, -0.1, 1.75);
-    let scale = 320.0;
-    let (w, h) = ((x1 - x0) * scale, (z1 - z0) * scale + 60.0);
-    let mx = |x: f64| px((x - x0) * scale);
-    let mz = |z: f64| px((z1 - z) * scale);
+    let win = smil::Window {
+        x0: -0.7,
+        x1: 2.1,
+        z0: -0.1,
+        z1: 1.75,
+        scale: 320.0,
+    };
     let dur = fr.last().map(|f| f.t).unwrap_or(1.0) * SLOWDOWN;
-    let mut s = String::new();
-    s.push_str(&format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{}\" height=\"{}\" viewBox=\"0 0 {} {}\">\n",
-        px(w),
-        px(h),
-        px(w),
-        px(h)
-    ));
-    s.push_str(&format!(
-        "<title>{}: the first three steps, true robot (solid) and estimated robot (dashed)</title>\n",
-        capitalized(&run.title())
-    ));
-    s.push_str("<rect x=\"0\" y=\"0\" width=\"100%\" height=\"100%\" fill=\"white\"/>\n");
-    s.push_str(&format!(
-        "<rect x=\"0\" y=\"{}\" width=\"{}\" height=\"{}\" fill=\"#ebe1cd\"/>\n",
-        mz(0.0),
-        px(w),
-        px(-z0 * scale)
-    ));
-    s.push_str(&format!(
-        "<line x1=\"0\" y1=\"{0}\" x2=\"{1}\" y2=\"{0}\" stroke=\"#785a32\" stroke-width=\"2\"/>\n",
-        mz(0.0),
-        px(w)
-    ));
     // One animated line per link and robot.
-    type Seg = fn(&Frame, bool) -> ((f64, f64), (f64, f64));
+    type Seg = fn(&Stick, usize) -> smil::Segment;
     let segs: [(&str, Seg); 3] = [
-        ("leg A", |f, e| {
-            let st = if e { f.estimate } else { f.truth };
-            legs(&st, f.step)[0]
-        }),
-        ("leg B", |f, e| {
-            let st = if e { f.estimate } else { f.truth };
-            legs(&st, f.step)[1]
-        }),
-        ("torso", |f, e| {
-            let st = if e { f.estimate } else { f.truth };
-            (st.hip, st.head)
-        }),
+        ("leg A", |st, step| legs(st, step)[0]),
+        ("leg B", |st, step| legs(st, step)[1]),
+        ("torso", |st, _| (st.hip, st.head)),
     ];
+    let mut tracks = Vec::new();
     for est in [false, true] {
         for (i, (name, seg)) in segs.iter().enumerate() {
-            let color = match (est, i) {
-                (false, 0) => "#1f77b4",
-                (false, 1) => "#17becf",
-                (false, _) => "#3c3c3c",
-                (true, _) => "#ff7f0e",
-            };
-            let first = seg(&fr[0], est);
-            let dash = if est {
-                " stroke-dasharray=\"10 6\""
-            } else {
-                ""
-            };
-            let width = if est { 4 } else { 7 };
-            s.push_str(&format!(
-                "<line x1=\"{}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"{color}\" stroke-width=\"{width}\" stroke-linecap=\"round\"{dash}>\n<title>{} {name}</title>\n",
-                mx(first.0.0),
-                mz(first.0.1),
-                mx(first.1.0),
-                mz(first.1.1),
-                if est { "estimated" } else { "true" }
-            ));
-            for (attr, get) in [("x1", 0usize), ("y1", 1), ("x2", 2), ("y2", 3)] {
-                let values: Vec<String> = fr
+            tracks.push(smil::Track {
+                title: format!("{} {name}", if est { "estimated" } else { "true" }),
+                color: match (est, i) {
+                    (false, 0) => "#1f77b4",
+                    (false, 1) => "#17becf",
+                    (false, _) => "#3c3c3c",
+                    (true, _) => "#ff7f0e",
+                },
+                width: if est { 4 } else { 7 },
+                dashed: est,
+                frames: fr
                     .iter()
-                    .map(|f| {
-                        let (a, b) = seg(f, est);
-                        match get {
-                            0 => mx(a.0),
-                            1 => mz(a.1),
-                            2 => mx(b.0),
-                            _ => mz(b.1),
-                        }
-                    })
-                    .collect();
-                s.push_str(&format!(
-                    "<animate attributeName=\"{attr}\" dur=\"{}s\" repeatCount=\"indefinite\" calcMode=\"linear\" values=\"{}\"/>\n",
-                    px(dur),
-                    values.join(";")
-                ));
-            }
-            s.push_str("</line>\n");
+                    .map(|f| seg(if est { &f.estimate } else { &f.truth }, f.step))
+                    .collect(),
+            });
         }
     }
-    // A time bar and the legend.
-    let bar_y = px(h - 30.0);
-    s.push_str(&format!(
-        "<rect x=\"20\" y=\"{bar_y}\" width=\"0\" height=\"8\" fill=\"#d62728\"><animate attributeName=\"width\" dur=\"{}s\" repeatCount=\"indefinite\" values=\"0;{}\"/></rect>\n",
-        px(dur),
-        px(w - 40.0)
-    ));
-    s.push_str(&format!(
-        "<text x=\"20\" y=\"{}\" font-family=\"sans-serif\" font-size=\"15\">simulated time 0 to {:.2} s (played {SLOWDOWN}× slower); true robot solid (legs blue/cyan, torso grey), estimate x̂ dashed orange</text>\n",
-        px(h - 40.0),
-        fr.last().map(|f| f.t).unwrap_or(0.0)
-    ));
     let joined = match run.steps.first().and_then(|r| r.observer_converged_at) {
         Some(t) => format!("the estimate has joined the robot from t = {t:.3} s (T_O¹)"),
         None => "the estimate has not converged in the first step".into(),
     };
-    s.push_str(&format!(
-        "<text x=\"20\" y=\"26\" font-family=\"sans-serif\" font-size=\"20\">{}, first {ANIM_STEPS} steps: {joined}</text>\n",
-        capitalized(run.label())
-    ));
-    s.push_str("</svg>\n");
+    let s = smil::svg(
+        win,
+        &format!(
+            "{}: the first three steps, true robot (solid) and estimated robot (dashed)",
+            capitalized(&run.title())
+        ),
+        &format!(
+            "{}, first {ANIM_STEPS} steps: {joined}",
+            capitalized(run.label())
+        ),
+        &format!(
+            "simulated time 0 to {:.2} s (played {SLOWDOWN}× slower); true robot solid (legs blue/cyan, torso grey), estimate x̂ dashed orange",
+            fr.last().map(|f| f.t).unwrap_or(0.0)
+        ),
+        dur,
+        &tracks,
+    );
     write_atomic(&dir.join("walk_animation.svg"), s.as_bytes())
 }
 

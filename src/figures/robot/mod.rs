@@ -5,6 +5,7 @@
 
 mod animation;
 mod diagram;
+pub(crate) mod smil;
 mod walks;
 
 pub use animation::{animation, frame_strip};
