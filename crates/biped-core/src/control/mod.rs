@@ -5,6 +5,10 @@
 //! The Lie derivatives come from nested dual numbers: one evaluation of the drift on
 //! `DualSVec64<6>` gives `f` and `∂f/∂x`; the output evaluated on `Dual<DualSVec64<6>>` along
 //! `f` gives `L_f h` and its gradient, hence `L_f² h` and `L_g L_f h` exactly.
+//!
+//! [`rabbit`] generalises the law to RABBIT's four virtual constraints.
+
+pub mod rabbit;
 
 use crate::ad::{Scalar, solve_vec};
 use crate::robots::three_link::trig::TrigCache;
@@ -80,6 +84,18 @@ pub enum ControlError {
 }
 
 impl ControllerParams {
+    /// Eq. (9) for one output `v` with derivative `v̇`, under the chosen reading of `ε`
+    /// ([`EpsilonScaling`]; `Rate`: `ε² Υ(v, v̇/ε)`), with eq. (10)'s [`upsilon`]. Shared by
+    /// the three-link controller and RABBIT's ([`rabbit::RabbitController`]).
+    pub fn finite_time_feedback(&self, v: f64, vdot: f64) -> f64 {
+        let e = self.epsilon;
+        match self.epsilon_scaling {
+            EpsilonScaling::Literal => upsilon(v, e * vdot, self.alpha) / e,
+            EpsilonScaling::RefsSquared => upsilon(v, e * vdot, self.alpha) / (e * e),
+            EpsilonScaling::Rate => e * e * upsilon(v, vdot / e, self.alpha),
+        }
+    }
+
     /// Refuses out-of-range gains, naming the field.
     pub fn validate(&self) -> Result<(), ControlError> {
         if !(self.alpha > 0.0 && self.alpha < 1.0) {
@@ -323,13 +339,7 @@ impl DecouplingController {
     /// The finite-time feedback `w` for outputs `v` and derivatives `v̇` (eq. 9 under the chosen
     /// `ε` reading).
     pub fn feedback(&self, v: &Vector2<f64>, vdot: &Vector2<f64>) -> Vector2<f64> {
-        let p = &self.params;
-        let e = p.epsilon;
-        v.zip_map(vdot, |vi, vdi| match p.epsilon_scaling {
-            EpsilonScaling::Literal => upsilon(vi, e * vdi, p.alpha) / e,
-            EpsilonScaling::RefsSquared => upsilon(vi, e * vdi, p.alpha) / (e * e),
-            EpsilonScaling::Rate => e * e * upsilon(vi, vdi / e, p.alpha),
-        })
+        v.zip_map(vdot, |vi, vdi| self.params.finite_time_feedback(vi, vdi))
     }
 
     /// Torques for the (estimated) state `x`: eq. (8) then saturation at `±U`.
