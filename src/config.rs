@@ -29,17 +29,43 @@ pub enum AnyScenario {
     ThreeLink(Box<Scenario>),
     /// The passive compass gait.
     CompassGait(Box<CompassGaitScenario>),
-    /// RABBIT, the five-link biped (model and gait; no controller yet).
+    /// RABBIT, the five-link biped (model, gait, feedback controller; no estimator yet).
     Rabbit(Box<RabbitScenario>),
 }
 
-/// The refusal of a command that needs a feedback controller, for RABBIT, which has none yet: a
-/// bad-input error naming the scenario, the command and why.
+/// The refusal of a command that needs an estimator (or the three-link biped's observers), for
+/// RABBIT, which none supports yet: a bad-input error naming the scenario, the command and why.
 pub fn refuse_rabbit(sc: &RabbitScenario, command: &str) -> anyhow::Error {
     bad_input(format!(
-        "scenario `{}`: `{command}` needs a feedback controller, and RABBIT has none yet (it has its model, impact map and an optimised HZD gait; the controller is issue 16 item 3): it has inspect, scenario and gait",
+        "scenario `{}`: `{command}` needs an estimator of the robot's state, and no estimator supports rabbit yet (issue 16 item 4): RABBIT has inspect, scenario, gait, and simulate, return-map, poincare and basin with true-state feedback",
         sc.name
     ))
+}
+
+/// Validates a RABBIT scenario, as a bad-input error that names the scenario, the table, the
+/// field, the value and the reason, e.g.
+/// ``scenario `x`: [controller] invalid controller parameter `alpha` = 1.5: must lie in (0, 1)``.
+pub fn validate_rabbit(sc: &RabbitScenario, origin: &str) -> Result<()> {
+    let err =
+        |table: &str, e: &dyn std::fmt::Display| bad_input(format!("{origin}: [{table}] {e}"));
+    sc.model.validate().map_err(|e| err("model", &e))?;
+    sc.controller
+        .validate()
+        .map_err(|e| err("controller", &e))?;
+    sc.simulation
+        .sensor
+        .validate()
+        .map_err(|e| err("simulation.sensor", &e))?;
+    sc.simulation
+        .validate()
+        .map_err(|e| err("simulation", &e))?;
+    // The gait's errors name `[gait]` themselves; the initial state's name `[initial]` here.
+    sc.validate().map_err(|e| match e {
+        biped_core::scenario::ScenarioError::Model(
+            m @ biped_core::robots::ModelError::InvalidState { .. },
+        ) => err("initial", &m),
+        e => bad_input(format!("{origin}: {e}")),
+    })
 }
 
 /// The robot a scenario file is about: its `robot` key (default `three-link`).
@@ -76,8 +102,7 @@ pub fn load_any(args: &ScenarioArgs) -> Result<AnyScenario> {
         Ok(AnyScenario::CompassGait(Box::new(sc)))
     };
     let rabbit = |sc: RabbitScenario, origin: &str| -> Result<AnyScenario> {
-        sc.validate()
-            .map_err(|e| bad_input(format!("{origin}: {e}")))?;
+        validate_rabbit(&sc, origin)?;
         Ok(AnyScenario::Rabbit(Box::new(sc)))
     };
     if let Some(v) = &args.value {
@@ -121,8 +146,7 @@ pub fn load_text(text: &str, origin: &str) -> Result<AnyScenario> {
     } else if robot == "rabbit" {
         let sc: RabbitScenario =
             toml::from_str(text).map_err(|e| bad_input(toml_error_line(&e, text, origin)))?;
-        sc.validate()
-            .map_err(|e| bad_input(format!("{origin}: {e}")))?;
+        validate_rabbit(&sc, origin)?;
         Ok(AnyScenario::Rabbit(Box::new(sc)))
     } else {
         let sc = parse_scenario_toml(text, origin)?;

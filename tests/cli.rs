@@ -1050,16 +1050,21 @@ fn every_scenario_file_runs_and_names_a_registered_robot() {
         );
         seen.push(robot.clone());
         if robot == "rabbit" {
-            // No controller yet: the file loads, `simulate` is refused with the reason,
-            // `inspect` evaluates its model.
-            let out = biped(dir.path())
-                .args(["simulate", "--config", path.to_str().unwrap()])
-                .assert()
-                .code(2)
-                .get_output()
-                .clone();
-            let err = String::from_utf8(out.stderr).unwrap();
-            assert!(err.contains("RABBIT has none yet"), "{err}");
+            // The file walks under its feedback controller (true state: no estimator supports
+            // RABBIT yet), and `inspect` evaluates its model.
+            let v = run_json(
+                dir.path(),
+                &[
+                    "simulate",
+                    "--config",
+                    path.to_str().unwrap(),
+                    "--steps",
+                    "2",
+                    "--json",
+                ],
+            );
+            assert_eq!(v["outcome"], "walking", "{}", path.display());
+            assert_eq!(v["feedback"], "true-state");
             let v = run_json(
                 dir.path(),
                 &[
@@ -1397,7 +1402,7 @@ fn regression_the_scenario_files_promise_any_key_may_be_omitted() {
 }
 
 #[test]
-fn rabbit_is_inspected_and_every_command_it_lacks_is_refused_by_name() {
+fn rabbit_is_inspected_and_every_command_needing_an_estimator_is_refused_by_name() {
     let dir = tempfile::tempdir().unwrap();
     // A pre-impact state: the swing foot on the ground 0.486 m ahead, coming down
     // (docs/decisions.md section 23).
@@ -1457,15 +1462,8 @@ fn rabbit_is_inspected_and_every_command_it_lacks_is_refused_by_name() {
         err.contains("expected 5 comma-separated numbers (D1,D2,K1,K2,PSI)"),
         "{err}"
     );
-    // Every command that needs a gait: refused by name, exit 2, one line, nothing written.
-    for cmd in [
-        vec!["simulate"],
-        vec!["basin"],
-        vec!["return-map"],
-        vec!["poincare"],
-        vec!["observability"],
-        vec!["bench"],
-    ] {
+    // Every command that needs an estimator: refused by name, exit 2, one line, nothing written.
+    for cmd in [vec!["observability"], vec!["bench"]] {
         let mut args = cmd.clone();
         args.extend(["--scenario", "rabbit"]);
         let out = biped(dir.path())
@@ -1477,7 +1475,7 @@ fn rabbit_is_inspected_and_every_command_it_lacks_is_refused_by_name() {
         let err = String::from_utf8(out.stderr).unwrap();
         assert!(
             err.contains(&format!(
-                "`{}` needs a feedback controller, and RABBIT has none yet",
+                "`{}` needs an estimator of the robot's state, and no estimator supports rabbit yet",
                 cmd[0]
             )),
             "{args:?}: {err}"
@@ -1503,7 +1501,7 @@ fn rabbit_is_inspected_and_every_command_it_lacks_is_refused_by_name() {
     for (text, needle) in [
         (
             "robot = \"rabbit\"\n[model]\nshin_mass = -3.2\n",
-            "r.toml: invalid parameter `shin_mass` = -3.2: must be > 0",
+            "r.toml: [model] invalid parameter `shin_mass` = -3.2: must be > 0",
         ),
         (
             "robot = \"rabbit\"\n[model]\nshank_mass = 3.2\n",

@@ -256,7 +256,7 @@ pub fn run(a: &BasinArgs) -> Result<()> {
     let mut sc = match config::load_any(&a.scenario)? {
         config::AnyScenario::ThreeLink(sc) => *sc,
         config::AnyScenario::CompassGait(sc) => return super::compass::basin(&sc, a),
-        config::AnyScenario::Rabbit(sc) => return Err(config::refuse_rabbit(&sc, "basin")),
+        config::AnyScenario::Rabbit(sc) => return super::rabbit::basin(&sc, a),
     };
     let kind = config::apply(&mut sc, &a.run)?;
     let (np, nd, nt) = parse_grid(&a.grid)?;

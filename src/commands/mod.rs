@@ -8,6 +8,7 @@ pub mod gait;
 pub mod inspect;
 pub mod observability;
 pub mod poincare;
+pub mod rabbit;
 mod reproduce;
 mod simulate;
 

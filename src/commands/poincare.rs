@@ -149,7 +149,7 @@ fn already_complete(dir: &Path, header: &Header) -> Result<Option<PoincareOutput
 }
 
 /// Header of lambda.csv, each quantity with its unit (docs/conventions.md, "CSV columns").
-const HEADER: [&str; 3] = [
+pub(crate) const HEADER: [&str; 3] = [
     "thetadot1_initial_rad_per_s",
     "thetadot1_rad_per_s",
     "lambda_rad_per_s",
@@ -160,7 +160,10 @@ const LEGACY_HEADER: &str = "thetadot1_initial,thetadot1,lambda";
 
 /// `biped poincare`.
 pub fn run(a: &PoincareArgs) -> Result<()> {
-    let mut sc = config::load_three_link(&a.scenario, "poincare")?;
+    let mut sc = match config::load_any(&a.scenario)? {
+        config::AnyScenario::Rabbit(sc) => return super::rabbit::poincare(&sc, a),
+        _ => config::load_three_link(&a.scenario, "poincare")?,
+    };
     let kind = config::apply(&mut sc, &a.run)?;
     let o = options(&sc, a)?;
     let prov = Provenance::of(RunRecord::new(
@@ -270,7 +273,7 @@ pub fn run_return_map(a: &ReturnMapArgs) -> Result<()> {
     let mut sc = match config::load_any(&a.scenario)? {
         config::AnyScenario::ThreeLink(sc) => *sc,
         config::AnyScenario::CompassGait(sc) => return super::compass::return_map(&sc, a),
-        config::AnyScenario::Rabbit(sc) => return Err(config::refuse_rabbit(&sc, "return-map")),
+        config::AnyScenario::Rabbit(sc) => return super::rabbit::return_map(&sc, a),
     };
     // The same loop options, applied the same way, as every command that runs the loop: the
     // default feedback is the scenario's.

@@ -58,7 +58,7 @@ pub fn run(a: &SimulateArgs) -> Result<()> {
     let mut sc = match config::load_any(&a.scenario)? {
         config::AnyScenario::ThreeLink(sc) => *sc,
         config::AnyScenario::CompassGait(sc) => return super::compass::simulate(&sc, a),
-        config::AnyScenario::Rabbit(sc) => return Err(config::refuse_rabbit(&sc, "simulate")),
+        config::AnyScenario::Rabbit(sc) => return super::rabbit::simulate(&sc, a),
     };
     let kind = config::apply(&mut sc, &a.run)?;
     // Built before any file is created, so a scenario that cannot run leaves nothing behind.

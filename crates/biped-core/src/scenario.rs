@@ -296,6 +296,19 @@ pub enum ScenarioError {
     /// RABBIT's virtual constraints.
     #[error("[gait] {0}")]
     Hzd(#[from] crate::robots::rabbit::hzd::HzdError),
+    /// A RABBIT scenario asked to run with an observer no RABBIT estimator implements.
+    #[error(
+        "observer `{observer}`: no estimator supports rabbit yet (RABBIT's estimators are issue 16 item 4); its loop runs with --feedback true-state"
+    )]
+    NoRabbitEstimator {
+        /// The observer asked for.
+        observer: &'static str,
+    },
+    /// A RABBIT scenario without `[gait]` asked to walk.
+    #[error(
+        "[gait] is missing: RABBIT's feedback holds a gait's virtual constraints (`biped gait --scenario rabbit` finds one)"
+    )]
+    NoRabbitGait,
     /// A scenario of one robot's type naming another robot.
     #[error("`robot = \"{found}\"`: a {expected} scenario must have `robot = \"{expected}\"`")]
     WrongRobot {
@@ -624,12 +637,103 @@ impl CompassGaitScenario {
     }
 }
 
-/// A scenario of RABBIT, the five-link biped (`robot = "rabbit"` in its file): its model and,
-/// optionally, a gait (impact-invariant virtual constraints found by `biped gait`). There is no
-/// feedback controller or observer for it yet (issue 16 item 3 onwards), so the scenario cannot
-/// be walked by `simulate`; `biped inspect` evaluates its model at any state. Any key may
-/// be omitted: a missing top-level key takes the value of [`RabbitScenario::rabbit`] (the name
-/// is then `"custom"`), a missing key inside `[model]` FROST's value.
+/// RABBIT's initial state: the gait's fixed point on the impact surface (the periodic orbit of
+/// the hybrid zero dynamics just before its impact) moved by `offset` in the impact surface's
+/// coordinates ([`crate::robots::Robot::section_coordinates`]: `[δ̇1, δ̇2, κ̇1, κ̇2, ψ̇, δ1, δ2,
+/// κ1, ψ]`; the swing knee `κ2` is then set so that the swing foot is on the ground,
+/// [`crate::robots::Robot::state_on_section`]). The run starts with the impact.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RabbitInitial {
+    /// The offset from the fixed point (rad/s for the first five, rad for the last four).
+    #[serde(default = "rabbit_initial_offset")]
+    pub offset: [f64; 9],
+}
+
+/// The built-in perturbation of RABBIT's fixed point, a push off the zero-dynamics manifold
+/// that the feedback must undo (`docs/decisions.md` §27): the hips' rates `δ̇1 + 0.3`,
+/// `δ̇2 - 0.5`, the stance knee's `κ̇1 + 0.5`, the torso's `ψ̇ - 0.3` rad/s (clockwise: forward)
+/// and its angle `ψ + 0.05` rad.
+fn rabbit_initial_offset() -> [f64; 9] {
+    [0.3, -0.5, 0.5, 0.0, -0.3, 0.0, 0.0, 0.0, 0.05]
+}
+
+impl Default for RabbitInitial {
+    fn default() -> Self {
+        Self {
+            offset: rabbit_initial_offset(),
+        }
+    }
+}
+
+/// Builds a RABBIT estimator from a scenario and an initial estimate (just before an impact).
+pub type BuildRabbitObserver =
+    fn(
+        &RabbitScenario,
+        &crate::robots::rabbit::RabbitState,
+    ) -> Result<Box<dyn StateObserver<crate::robots::rabbit::Rabbit>>, ScenarioError>;
+
+/// An estimator of RABBIT's state, as a scenario builds it: the slot where RABBIT's observers
+/// (issue 16 item 4) plug in. [`RABBIT_OBSERVERS`] lists them; `--observer NAME` on a RABBIT
+/// scenario runs the one of that name.
+#[derive(Clone, Copy)]
+pub struct RabbitObserverEntry {
+    /// Its name, the CLI's `--observer` value (the three-link registry's name of the same
+    /// estimator where there is one).
+    pub name: &'static str,
+    /// Its constructor from the scenario and an initial estimate (just before an impact).
+    pub build: BuildRabbitObserver,
+}
+
+impl std::fmt::Debug for RabbitObserverEntry {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RabbitObserverEntry")
+            .field("name", &self.name)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Every estimator of RABBIT's state. Empty: none supports RABBIT yet (issue 16 item 4).
+pub static RABBIT_OBSERVERS: &[&RabbitObserverEntry] = &[];
+
+/// RABBIT's feedback path: the true state, or one of [`RABBIT_OBSERVERS`].
+#[derive(Clone, Copy, Debug)]
+pub enum RabbitFeedback {
+    /// The true state (reference).
+    TrueState,
+    /// A RABBIT estimator's estimate.
+    Observer(&'static RabbitObserverEntry),
+}
+
+impl RabbitFeedback {
+    /// The path a [`FeedbackKind`] (as the command line parses it) selects on RABBIT: an
+    /// observer must be one of [`RABBIT_OBSERVERS`].
+    pub fn of(kind: FeedbackKind) -> Result<Self, ScenarioError> {
+        match kind {
+            FeedbackKind::TrueState => Ok(Self::TrueState),
+            FeedbackKind::Observer(e) => RABBIT_OBSERVERS
+                .iter()
+                .find(|r| r.name == e.name)
+                .map(|r| Self::Observer(r))
+                .ok_or(ScenarioError::NoRabbitEstimator { observer: e.name }),
+        }
+    }
+
+    /// `"true-state"` or the estimator's name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::TrueState => "true-state",
+            Self::Observer(e) => e.name,
+        }
+    }
+}
+
+/// A scenario of RABBIT, the five-link biped (`robot = "rabbit"` in its file): its model, a
+/// gait (impact-invariant virtual constraints found by `biped gait`), the feedback controller's
+/// gains ([`crate::control::rabbit::RabbitController`]), the loop's settings and the initial
+/// state. No estimator supports RABBIT yet: its loop feeds back the true state. Any key may be
+/// omitted: a missing top-level key takes the value of [`RabbitScenario::rabbit`] (the name is
+/// then `"custom"`), a missing key inside a table its default (FROST's value in `[model]`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default = "RabbitScenario::custom", deny_unknown_fields)]
 pub struct RabbitScenario {
@@ -646,6 +750,15 @@ pub struct RabbitScenario {
     /// The gait: impact-invariant virtual constraints found by `biped gait` (§25), if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gait: Option<RabbitGait>,
+    /// The feedback controller's gains (`α`, `ε`; its torque bound is `model.torque_limit`).
+    #[serde(default)]
+    pub controller: ControllerParams,
+    /// Loop settings.
+    #[serde(default)]
+    pub simulation: SimConfig,
+    /// Initial state.
+    #[serde(default)]
+    pub initial: RabbitInitial,
 }
 
 /// RABBIT's gait as a scenario stores it: what `biped gait` was asked for and the free Bézier
@@ -746,10 +859,13 @@ impl RabbitScenario {
     pub fn rabbit() -> Self {
         Self {
             name: "rabbit".into(),
-            description: "RABBIT, the five-link biped (Chevallereau et al. 2003): FROST's five_link_walker.urdf parameters; an optimised HZD gait at 0.7 m/s (no feedback controller yet)".into(),
+            description: "RABBIT, the five-link biped (Chevallereau et al. 2003): FROST's five_link_walker.urdf parameters; an optimised HZD gait at 0.7 m/s held by the finite-time decoupling feedback; the initial state a push off the gait's fixed point".into(),
             robot: "rabbit".into(),
             model: Default::default(),
             gait: Some(rabbit_gait_0_7()),
+            controller: ControllerParams::default(),
+            simulation: SimConfig::default(),
+            initial: RabbitInitial::default(),
         }
     }
 
@@ -773,7 +889,109 @@ impl RabbitScenario {
         }
         self.model.validate()?;
         self.virtual_constraints()?;
+        self.controller.validate()?;
+        self.simulation.validate()?;
+        for (i, v) in self.initial.offset.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(ScenarioError::Model(ModelError::InvalidState {
+                    what: "initial".into(),
+                    field: "offset",
+                    value: *v,
+                    reason: format!("component {i} must be finite"),
+                }));
+            }
+        }
+        if let Some(x) = self.initial_state()? {
+            let robot = self.robot_model()?;
+            use crate::robots::Robot;
+            robot.validate_state(&x, "initial")?;
+            physically_possible(&robot, &x, "offset")?;
+        }
         Ok(())
+    }
+
+    /// The gait's zero dynamics (on the scenario's phase nodes) and their periodic orbit;
+    /// `None` without a gait.
+    pub fn zero_dynamics(
+        &self,
+    ) -> Result<
+        Option<(
+            crate::robots::rabbit::hzd::ZeroDynamics,
+            crate::robots::rabbit::hzd::ZeroDynamicsOrbit,
+        )>,
+        ScenarioError,
+    > {
+        let (Some(vc), Some(g)) = (self.virtual_constraints()?, &self.gait) else {
+            return Ok(None);
+        };
+        let zd = vc.zero_dynamics(g.nodes)?;
+        let orbit = zd.orbit().ok_or_else(|| {
+            ScenarioError::Hzd(crate::robots::rabbit::hzd::HzdError::NotMonotone {
+                reason: "the gait's zero dynamics have no periodic orbit whose step completes"
+                    .into(),
+            })
+        })?;
+        Ok(Some((zd, orbit)))
+    }
+
+    /// The gait's fixed point on the impact surface (just before the impact); `None` without a
+    /// gait.
+    pub fn fixed_point(&self) -> Result<Option<crate::robots::rabbit::RabbitState>, ScenarioError> {
+        Ok(self
+            .zero_dynamics()?
+            .map(|(zd, orbit)| zd.pre_impact_state(&orbit)))
+    }
+
+    /// The initial state: [`Self::fixed_point`] moved by `initial.offset` on the impact
+    /// surface ([`RabbitInitial`]); `None` without a gait.
+    pub fn initial_state(
+        &self,
+    ) -> Result<Option<crate::robots::rabbit::RabbitState>, ScenarioError> {
+        use crate::robots::Robot;
+        let Some(x) = self.fixed_point()? else {
+            return Ok(None);
+        };
+        let robot = self.robot_model()?;
+        let mut z = robot.section_coordinates(&x);
+        for (zi, d) in z.iter_mut().zip(self.initial.offset) {
+            *zi += d;
+        }
+        Ok(Some(robot.state_on_section(&z)))
+    }
+
+    /// The feedback controller on the model and the gait.
+    pub fn controller(&self) -> Result<crate::control::rabbit::RabbitController, ScenarioError> {
+        let vc = self
+            .virtual_constraints()?
+            .ok_or(ScenarioError::NoRabbitGait)?;
+        Ok(crate::control::rabbit::RabbitController::new(
+            crate::robots::rabbit::RabbitModel::new(self.model.clone())?,
+            vc,
+            self.controller,
+        )?)
+    }
+
+    /// The closed loop for a feedback path: the robot, the feedback controller holding the
+    /// gait's virtual constraints, the true state or a RABBIT estimator
+    /// ([`RabbitFeedback::of`]: none exists yet, so an observer is refused).
+    pub fn closed_loop(
+        &self,
+        kind: FeedbackKind,
+    ) -> Result<ClosedLoop<crate::robots::rabbit::Rabbit>, ScenarioError> {
+        self.validate()?;
+        let feedback = match RabbitFeedback::of(kind)? {
+            RabbitFeedback::TrueState => Feedback::TrueState,
+            RabbitFeedback::Observer(e) => {
+                let x0 = self.initial_state()?.ok_or(ScenarioError::NoRabbitGait)?;
+                Feedback::Observer((e.build)(self, &x0)?)
+            }
+        };
+        Ok(ClosedLoop {
+            robot: self.robot_model()?,
+            controller: Box::new(self.controller()?),
+            feedback,
+            config: self.simulation,
+        })
     }
 
     /// The gait's virtual constraints, if the scenario has a gait.

@@ -173,6 +173,11 @@ impl VirtualConstraints {
         self.theta_minus
     }
 
+    /// The model the constraints were built on.
+    pub fn model(&self) -> &RabbitModel {
+        &self.model
+    }
+
     /// `θ⁻ - θ⁺` taken modulo 2π into `[-π, π)` (negative for a forward step).
     fn span(&self) -> f64 {
         crate::robots::wrap_angle(self.theta_minus - self.theta_plus)
@@ -488,6 +493,41 @@ impl ZeroDynamics {
         -i.signum() * (2.0 * (zeta_plus - self.v[k])).max(0.0).sqrt()
     }
 
+    /// The virtual constraints these are the zero dynamics of.
+    pub fn constraints(&self) -> &VirtualConstraints {
+        &self.constraints
+    }
+
+    /// The number of phase intervals `n` (the nodes are `s_k = k / n`, `k = 0..=n`).
+    pub fn intervals(&self) -> usize {
+        self.v.len() - 1
+    }
+
+    /// The state on `Z` at phase node `k` of the step that starts from `ζ⁺` (`θ̇ = σ / I`).
+    pub fn state_at_node(&self, zeta_plus: f64, k: usize) -> RabbitState {
+        let vc = &self.constraints;
+        // The same arithmetic as the quadratures' nodes (`k h`, `h = 1 / n`).
+        let s = k as f64 * (1.0 / self.intervals() as f64);
+        let (inertia, _) = vc.zero_dynamics_terms(s);
+        vc.state_on_zero_dynamics(s, self.sigma_at(zeta_plus, k) / inertia)
+    }
+
+    /// The periodic orbit's state just before its impact (phase 1, `θ̇ = σ⁻ / I(1)`): the gait's
+    /// fixed point on the impact surface.
+    pub fn pre_impact_state(&self, orbit: &ZeroDynamicsOrbit) -> RabbitState {
+        self.state_at_node(orbit.slope * orbit.zeta_minus, self.intervals())
+    }
+
+    /// The restricted Poincaré map in the stance leg's rate before impact: `θ̇⁻ ↦ θ̇⁻` of the next
+    /// step, from [`Self::step`] with `ζ⁻ = ½ (I(1) θ̇⁻)²` (rad/s); `None` if the step does not
+    /// complete. At a fixed point its slope is `δ²`, as [`Self::step`]'s.
+    pub fn lambda(&self, thetadot_minus: f64) -> Option<f64> {
+        let (i1, _) = self.constraints.zero_dynamics_terms(1.0);
+        let sigma = i1 * thetadot_minus;
+        let next = self.step(0.5 * sigma * sigma)?;
+        Some(thetadot_minus.signum() * (2.0 * next).sqrt() / i1.abs())
+    }
+
     /// The step's duration from `ζ⁺`: `T = ∫ I / σ dθ` over the nodes (Simpson's rule; the
     /// integrand is finite when the step completes).
     pub fn duration(&self, zeta_plus: f64) -> f64 {
@@ -636,7 +676,7 @@ impl ZeroDynamics {
             let s = k as f64 * h;
             let (inertia, _) = vc.zero_dynamics_terms(s);
             let sigma = self.sigma_at(zeta_plus, k);
-            let x = vc.state_on_zero_dynamics(s, sigma / inertia);
+            let x = self.state_at_node(zeta_plus, k);
             let (_, torque) = vc.hold(&x)?;
             max_torque = max_torque.max(torque.amax());
             integrand.push(torque.norm_squared() * span * inertia / sigma);

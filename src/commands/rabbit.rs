@@ -1,0 +1,824 @@
+//! The commands that walk RABBIT (issue 16 item 3): `simulate`, `return-map`, `poincare` and
+//! `basin`, on the closed loop of its feedback controller
+//! ([`biped_core::control::rabbit::RabbitController`]) holding the scenario's gait. No
+//! estimator supports RABBIT yet, so the loop feeds back the true state, and `--observer` is
+//! refused by name; RABBIT's estimators plug into [`biped_core::scenario::RABBIT_OBSERVERS`]
+//! and are then selected by `--observer` here unchanged ([`RabbitFeedback::of`]).
+
+use crate::cli::{BasinArgs, FeedbackArg, LoopArgs, PoincareArgs, ReturnMapArgs, SimulateArgs};
+use crate::fingerprint::{Provenance, RunRecord};
+use crate::output::{fmt_num, print_json, write_atomic, write_csv, write_json};
+use crate::record::{RunRecorder, Steps, TrajectoryWriter};
+use anyhow::Result;
+use biped_core::analysis::basin::{settled_since, walk_points};
+use biped_core::analysis::poincare::{LambdaMap, ReturnMap, lambda_map_with, return_map_with};
+use biped_core::robots::Robot;
+use biped_core::robots::rabbit::{Rabbit, RabbitState, STATE_NAMES};
+use biped_core::scenario::{FeedbackKind, RabbitFeedback, RabbitScenario};
+use biped_core::simulate::{ClosedLoop, LimitCycle, Outcome, Recorder, Sample, StartAt};
+use nalgebra::Vector4;
+use serde::Serialize;
+
+/// Refuses the loop options that have nothing to act on in RABBIT's true-state loop, naming
+/// each, and an observer (none supports RABBIT yet).
+fn refuse_loop_options(a: &LoopArgs, kind: FeedbackKind) -> Result<()> {
+    if kind != FeedbackKind::TrueState {
+        // The path an estimator would take: refused while RABBIT_OBSERVERS has none of its name.
+        RabbitFeedback::of(kind).map_err(|e| crate::bad_input(format!("--{e}")))?;
+    }
+    let ignored: Vec<&str> = [
+        ("--noise", a.noise.is_some()),
+        ("--velocity-noise", a.velocity_noise.is_some()),
+        ("--encoder-counts", a.encoder_counts.is_some()),
+        ("--seed", a.seed.is_some()),
+        ("--velocities", a.velocities.is_some()),
+        ("--differentiator", a.differentiator.is_some()),
+        ("--contact", a.contact.is_some()),
+        ("--singularity", a.singularity.is_some()),
+        ("--discretization", a.discretization.is_some()),
+    ]
+    .into_iter()
+    .filter_map(|(name, given)| given.then_some(name))
+    .collect();
+    if !ignored.is_empty() {
+        return Err(crate::bad_input(format!(
+            "{}: no effect with true-state feedback (no observer reads the sensor; no estimator supports rabbit yet)",
+            ignored.join(", ")
+        )));
+    }
+    if a.model_error.is_some() {
+        return Err(crate::bad_input(
+            "--model-error: RABBIT's scenario has no [plant] (the plant is the model)",
+        ));
+    }
+    Ok(())
+}
+
+/// Applies the loop options to RABBIT's scenario: `--friction` (Coulomb friction in the four
+/// actuated joints), `--sample-rate`, `--guard` and `--ground-tolerance` as for the three-link
+/// biped; the feedback must be the true state; the rest is refused by name.
+pub fn apply(sc: &RabbitScenario, a: &LoopArgs) -> Result<(RabbitScenario, RabbitFeedback)> {
+    let kind = match (a.feedback, a.observer) {
+        (Some(FeedbackArg::TrueState), Some(crate::cli::ObserverArg(Some(_)))) => {
+            return Err(crate::bad_input(
+                "--feedback true-state and --observer contradict each other (true-state feedback uses no observer)",
+            ));
+        }
+        (_, Some(o)) => o.feedback(),
+        (Some(FeedbackArg::Estimate), None) => {
+            return Err(crate::bad_input(format!(
+                "--feedback estimate: scenario `{}` names no observer, and no estimator supports rabbit yet (RABBIT's estimators are issue 16 item 4); use --feedback true-state",
+                sc.name
+            )));
+        }
+        _ => FeedbackKind::TrueState,
+    };
+    refuse_loop_options(a, kind)?;
+    let feedback = RabbitFeedback::of(kind).map_err(|e| crate::bad_input(e.to_string()))?;
+    let mut sc = sc.clone();
+    if let Some(f) = a.friction {
+        if !(f.is_finite() && f >= 0.0) {
+            return Err(crate::bad_input(format!(
+                "--friction {f}: must be a finite number >= 0"
+            )));
+        }
+        sc.simulation.friction = f;
+    }
+    if let Some(r) = a.sample_rate {
+        if !(r.is_finite() && r > 0.0) {
+            return Err(crate::bad_input(format!(
+                "--sample-rate {r}: must be a finite number > 0 (Hz)"
+            )));
+        }
+        sc.simulation.sample_rate = r;
+    }
+    if let Some(g) = a.guard {
+        sc.simulation.guard = match g {
+            crate::cli::GuardArg::Angle => biped_core::simulate::Guard::Angle,
+            crate::cli::GuardArg::Contact => biped_core::simulate::Guard::Contact,
+        };
+    }
+    if let Some(t) = a.ground_tolerance {
+        if sc.simulation.guard != biped_core::simulate::Guard::Contact {
+            return Err(crate::bad_input(format!(
+                "--ground-tolerance {t}: only the contact guard has a ground tolerance; add --guard contact"
+            )));
+        }
+        sc.simulation.ground_tolerance = t;
+    }
+    crate::config::validate_rabbit(&sc, &format!("scenario `{}`", sc.name))?;
+    if sc.gait.is_none() {
+        return Err(crate::bad_input(format!(
+            "scenario `{}`: [gait] is missing: RABBIT's feedback holds a gait's virtual constraints (`biped gait --scenario rabbit` finds one)",
+            sc.name
+        )));
+    }
+    Ok((sc, feedback))
+}
+
+/// The scenario's loop, or the reason it cannot be built (bad input).
+fn closed_loop(sc: &RabbitScenario, fb: RabbitFeedback) -> Result<ClosedLoop<Rabbit>> {
+    sc.closed_loop(feedback_kind(fb))
+        .map_err(|e| crate::bad_input(format!("scenario `{}`: {e}", sc.name)))
+}
+
+/// The command line's [`FeedbackKind`] of a RABBIT feedback path.
+fn feedback_kind(fb: RabbitFeedback) -> FeedbackKind {
+    match fb {
+        RabbitFeedback::TrueState => FeedbackKind::TrueState,
+        RabbitFeedback::Observer(e) => {
+            FeedbackKind::parse(e.name).unwrap_or(FeedbackKind::TrueState)
+        }
+    }
+}
+
+/// The scenario's loop for the analyses' workers: building it is deterministic, and every
+/// command has built it once from the same validated scenario before.
+fn loop_of(sc: &RabbitScenario, fb: RabbitFeedback) -> ClosedLoop<Rabbit> {
+    match sc.closed_loop(feedback_kind(fb)) {
+        Ok(lp) => lp,
+        Err(e) => unreachable!("a validated scenario failed to build: {e}"),
+    }
+}
+
+/// A state the scenario has by construction (it has a gait: [`apply`] checked).
+fn initial_state(sc: &RabbitScenario) -> Result<RabbitState> {
+    sc.initial_state()
+        .map_err(|e| crate::bad_input(format!("scenario `{}`: {e}", sc.name)))?
+        .ok_or_else(|| crate::bad_input(format!("scenario `{}`: [gait] is missing", sc.name)))
+}
+
+/// The periodic orbit of the gait's hybrid zero dynamics, the reference the loop is compared
+/// with.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct OrbitReference {
+    /// Step duration (s).
+    pub period_s: f64,
+    /// Step length (m).
+    pub step_length_m: f64,
+    /// Mean speed (m/s).
+    pub speed_m_per_s: f64,
+    /// The virtual stance leg's rate before impact (rad/s).
+    pub thetadot_minus_rad_per_s: f64,
+    /// The restricted Poincaré map's slope `δ²`.
+    pub slope: f64,
+}
+
+fn orbit_reference(sc: &RabbitScenario) -> Result<OrbitReference> {
+    let (zd, orbit) = sc
+        .zero_dynamics()
+        .map_err(|e| crate::bad_input(format!("scenario `{}`: {e}", sc.name)))?
+        .ok_or_else(|| crate::bad_input(format!("scenario `{}`: [gait] is missing", sc.name)))?;
+    let robot = sc.robot_model()?;
+    Ok(OrbitReference {
+        period_s: orbit.period,
+        step_length_m: orbit.step_length,
+        speed_m_per_s: orbit.speed,
+        thetadot_minus_rad_per_s: robot.stance_leg_rate(&zd.pre_impact_state(&orbit)),
+        slope: orbit.slope,
+    })
+}
+
+fn provenance(
+    command: &str,
+    fb: RabbitFeedback,
+    options: &impl Serialize,
+    sc: &RabbitScenario,
+) -> Result<Provenance> {
+    Ok(Provenance::of(RunRecord::new(
+        command,
+        fb.name(),
+        options,
+        sc,
+    )?))
+}
+
+/// One step's gait: period, step length, speed.
+#[derive(Debug, Clone, Copy, Serialize)]
+struct StepGait {
+    step: usize,
+    period_s: f64,
+    step_length_m: f64,
+    speed_m_per_s: f64,
+}
+
+/// The whole walk's gait.
+#[derive(Debug, Clone, Copy, Serialize)]
+struct OverallGait {
+    steps: usize,
+    /// From the first impact to the last (s).
+    time_s: f64,
+    /// Sum of the step lengths (m).
+    distance_m: f64,
+    /// Distance over time (m/s).
+    mean_speed_m_per_s: f64,
+    mean_period_s: f64,
+    mean_step_length_m: f64,
+}
+
+/// The JSON document of a RABBIT run.
+#[derive(Serialize)]
+struct Report<'a> {
+    scenario: &'a str,
+    robot: &'static str,
+    feedback: &'static str,
+    outcome: &'static str,
+    outcome_detail: &'a Outcome,
+    steps_completed: usize,
+    steps: &'a Steps<RabbitState>,
+    /// Per step: period (s), step length (m), speed (m/s).
+    gait: Vec<StepGait>,
+    /// Over the walk.
+    overall: Option<OverallGait>,
+    /// The period-one cycle if the last two steps' `θ̇⁻` agree within 1e-6 rad/s.
+    limit_cycle: Option<LimitCycle>,
+    /// The gait's own orbit on the hybrid zero dynamics.
+    zero_dynamics_orbit: OrbitReference,
+    initial_state: Vec<f64>,
+    final_state: Vec<f64>,
+    fingerprint: String,
+}
+
+/// Header of RABBIT's `trajectory.csv`, each column with its unit (docs/conventions.md).
+fn trajectory_header() -> Vec<String> {
+    let mut h = vec!["t_s".to_string(), "step".to_string()];
+    for (i, n) in STATE_NAMES.iter().enumerate() {
+        h.push(format!("{n}_{}", if i < 5 { "rad_per_s" } else { "rad" }));
+    }
+    for n in ["hip1", "hip2", "knee1", "knee2"] {
+        h.push(format!("torque_{n}_N_m"));
+    }
+    for i in 1..=4 {
+        h.push(format!("y{i}_rad"));
+    }
+    h.extend(["swing_foot_height_m", "hip_height_m", "energy_J"].map(String::from));
+    h
+}
+
+fn trajectory_row(robot: &Rabbit, s: &Sample<RabbitState, Vector4<f64>>) -> Vec<f64> {
+    let pose = robot.pose(&s.x, &mut ());
+    let mut r = vec![s.t, s.step as f64];
+    r.extend_from_slice(s.x.as_slice());
+    r.extend_from_slice(s.torque.as_slice());
+    r.extend_from_slice(s.v.as_slice());
+    r.extend([
+        s.swing_foot_height,
+        pose.hip_height,
+        Robot::energy(robot, &s.x),
+    ]);
+    r
+}
+
+/// `biped simulate` on RABBIT.
+pub fn simulate(sc: &RabbitScenario, a: &SimulateArgs) -> Result<()> {
+    let (sc, fb) = apply(sc, &a.run)?;
+    let mut lp = closed_loop(&sc, fb)?;
+    let robot = sc.robot_model()?;
+    let x0 = initial_state(&sc)?;
+    let reference = orbit_reference(&sc)?;
+    let header = trajectory_header();
+    let header: Vec<&str> = header.iter().map(String::as_str).collect();
+    let mut rec = RunRecorder::new(a.steps, a.out.as_deref());
+    if let Some(dir) = &a.out {
+        rec = rec.with_trajectory(TrajectoryWriter::create(
+            &dir.join("trajectory.csv"),
+            &header,
+            a.record_every,
+            Box::new(|s| trajectory_row(&robot, s)),
+        )?);
+    }
+    let summary = lp.run(&x0, a.steps, &mut rec);
+    let steps = rec.finish()?;
+    let mut gait = Vec::with_capacity(summary.steps_completed);
+    for r in steps.iter() {
+        let r = r?;
+        gait.push(StepGait {
+            step: r.index,
+            period_s: r.duration,
+            step_length_m: r.step_length,
+            speed_m_per_s: r.step_length / r.duration,
+        });
+    }
+    let overall = (!gait.is_empty()).then(|| {
+        let time: f64 = gait.iter().map(|g| g.period_s).sum();
+        let distance: f64 = gait.iter().map(|g| g.step_length_m).sum();
+        let n = gait.len() as f64;
+        OverallGait {
+            steps: gait.len(),
+            time_s: time,
+            distance_m: distance,
+            mean_speed_m_per_s: distance / time,
+            mean_period_s: time / n,
+            mean_step_length_m: distance / n,
+        }
+    });
+    let report = Report {
+        scenario: &sc.name,
+        robot: "rabbit",
+        feedback: fb.name(),
+        outcome: summary.outcome.name(),
+        outcome_detail: &summary.outcome,
+        steps_completed: summary.steps_completed,
+        steps: &steps,
+        gait,
+        overall,
+        limit_cycle: LimitCycle::detect(steps.recent(), 1e-6),
+        zero_dynamics_orbit: reference,
+        initial_state: x0.as_slice().to_vec(),
+        final_state: summary.final_state.as_slice().to_vec(),
+        fingerprint: provenance(
+            "simulate",
+            fb,
+            &serde_json::json!({"steps": a.steps, "record_every": a.record_every}),
+            &sc,
+        )?
+        .fingerprint,
+    };
+    if let Some(dir) = &a.out {
+        write_json(&dir.join("summary.json"), &report)?;
+    }
+    if a.json {
+        return print_json(&report);
+    }
+    crate::outln!(
+        "scenario {} (RABBIT) with {} feedback: {} after {} step(s)",
+        sc.name,
+        report.feedback,
+        report.outcome,
+        report.steps_completed
+    )?;
+    if summary.outcome != Outcome::Walking {
+        crate::outln!("  {}", summary.outcome.describe())?;
+    }
+    for r in steps.iter() {
+        let r = r?;
+        crate::outln!(
+            "step {:3}  T = {:.6} s  step length {:.6} m  speed {:.6} m/s  thetadot- = {:+.8} rad/s  |y| = {:.1e} rad  max |torque| {:.1} N.m",
+            r.index,
+            r.duration,
+            r.step_length,
+            r.step_length / r.duration,
+            r.thetadot1_minus,
+            r.output_norm_at_impact,
+            r.max_abs_torque
+        )?;
+    }
+    if let Some(o) = &report.overall {
+        crate::outln!(
+            "overall: {} steps, {:.6} m in {:.6} s: mean speed {:.6} m/s, mean period {:.6} s, mean step length {:.6} m",
+            o.steps,
+            o.distance_m,
+            o.time_s,
+            o.mean_speed_m_per_s,
+            o.mean_period_s,
+            o.mean_step_length_m
+        )?;
+    }
+    match report.limit_cycle {
+        Some(c) => crate::outln!(
+            "limit cycle: thetadot- = {:.8} rad/s, period {:.6} s, step length {:.6} m, speed {:.6} m/s",
+            c.thetadot1_minus,
+            c.period,
+            c.step_length,
+            c.speed
+        )?,
+        None => crate::outln!(
+            "{}",
+            crate::output::no_cycle_message(
+                &summary.outcome,
+                report.steps_completed,
+                "last two steps differ by more than 1e-6 rad/s"
+            )
+        )?,
+    }
+    crate::outln!(
+        "the gait's zero-dynamics orbit: period {:.6} s, step length {:.6} m, speed {:.6} m/s, thetadot- = {:.8} rad/s",
+        reference.period_s,
+        reference.step_length_m,
+        reference.speed_m_per_s,
+        reference.thetadot_minus_rad_per_s
+    )?;
+    Ok(())
+}
+
+/// Steps walked from the scenario's initial state before an analysis starts from the last
+/// pre-impact state (the loop contracts by about `δ² ≈ 0.62` a step: 40 steps bring a push
+/// of the built-in size to rounding).
+const WARMUP_STEPS: usize = 40;
+
+/// The full return map of RABBIT's loop at its fixed point (section coordinates
+/// `[δ̇1, δ̇2, κ̇1, κ̇2, ψ̇, δ1, δ2, κ1, ψ]`, 9: the swing knee is fixed by the guard), from the
+/// end of a 40-step walk.
+pub fn rabbit_return_map(sc: &RabbitScenario, fb: RabbitFeedback) -> Result<ReturnMap> {
+    let mut lp = closed_loop(sc, fb)?;
+    let mut rec = Recorder::<RabbitState, Vector4<f64>>::new(0);
+    let x0 = initial_state(sc)?;
+    let s = lp.run(&x0, WARMUP_STEPS, &mut rec);
+    let Some(last) = rec.steps.last() else {
+        anyhow::bail!(
+            "scenario `{}`: the walk from the initial state ends before its first impact: {}",
+            sc.name,
+            s.outcome.describe()
+        );
+    };
+    let make = || loop_of(sc, fb);
+    Ok(return_map_with(&make, &last.x_minus))
+}
+
+/// `biped return-map` on RABBIT.
+pub fn return_map(sc: &RabbitScenario, a: &ReturnMapArgs) -> Result<()> {
+    let (sc, fb) = apply(sc, &a.run)?;
+    let r = rabbit_return_map(&sc, fb)?;
+    if a.json {
+        let prov = provenance("return-map", fb, &serde_json::json!({}), &sc)?;
+        let out = super::poincare::ReturnMapOutput {
+            scenario: &sc.name,
+            feedback: fb.name(),
+            map: &r,
+            fingerprint: prov.fingerprint,
+            run: prov.run,
+        };
+        crate::outln!("{}", serde_json::to_string(&out)?)?;
+        return Ok(());
+    }
+    crate::outln!(
+        "RABBIT return map (feedback: {}; coordinates [ddelta1, ddelta2, dkappa1, dkappa2, dpsi, delta1, delta2, kappa1, psi] before impact)",
+        fb.name()
+    )?;
+    super::poincare::print_return_map(&r)?;
+    Ok(())
+}
+
+/// λ of the gait's hybrid zero dynamics, [`biped_core::robots::rabbit::hzd::ZeroDynamics`]:
+/// what the closed loop's λ is compared with.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ZeroDynamicsLambda {
+    /// The fixed point `θ̇⁻*` (rad/s).
+    pub fixed_point: f64,
+    /// The slope `δ²` at it.
+    pub slope: f64,
+}
+
+/// `poincare --json` of RABBIT: the closed loop's λ, the zero dynamics' λ, and how far apart.
+#[derive(Serialize)]
+struct RabbitPoincare<'a> {
+    scenario: &'a str,
+    robot: &'static str,
+    feedback: &'static str,
+    #[serde(flatten)]
+    map: &'a LambdaMap,
+    zero_dynamics: ZeroDynamicsLambda,
+    /// `|fixed point - zero dynamics' fixed point|` (rad/s), if the loop's was found.
+    fixed_point_difference: Option<f64>,
+    /// `|slope - δ²|`, if the loop's was found.
+    slope_difference: Option<f64>,
+    fingerprint: String,
+    run: RunRecord,
+}
+
+/// The λ grid of `poincare`'s options (checked as for the three-link biped).
+fn lambda_grid(a: &PoincareArgs) -> Result<(f64, f64, usize)> {
+    if a.psi_error.is_some() || a.dpsi_error.is_some() {
+        return Err(crate::bad_input(
+            "--psi-error, --dpsi-error: errors of an estimate, and no estimator supports rabbit yet (RABBIT's λ starts on the zero-dynamics manifold with the true state)",
+        ));
+    }
+    if a.resume {
+        return Err(crate::bad_input(
+            "--resume: RABBIT's λ sweep is not checkpointed (it takes seconds)",
+        ));
+    }
+    let (from, to) = (a.from, a.to);
+    if !(from.is_finite() && to.is_finite()) {
+        return Err(crate::bad_input(format!(
+            "--from {from} --to {to}: must be finite"
+        )));
+    }
+    if from >= to {
+        return Err(crate::bad_input(format!(
+            "--from {from} must be below --to {to}"
+        )));
+    }
+    if to >= 0.0 {
+        return Err(crate::bad_input(format!(
+            "--from {from} --to {to}: the virtual stance leg turns clockwise (thetadot < 0) when walking forwards; both must be negative"
+        )));
+    }
+    if a.points < 2 || a.points > 100_000 {
+        return Err(crate::bad_input(format!(
+            "--points {}: must be in [2, 100000]",
+            a.points
+        )));
+    }
+    Ok((from, to, a.points))
+}
+
+/// `biped poincare` on RABBIT: λ from the closed loop (start on the zero-dynamics manifold at
+/// phase 1 with the virtual stance leg turning at the grid's `θ̇`, walk two steps, each with
+/// the outputs converged before the impact), its fixed point and slope, beside the zero
+/// dynamics' own.
+pub fn poincare(sc: &RabbitScenario, a: &PoincareArgs) -> Result<()> {
+    let (sc, fb) = apply(sc, &a.run)?;
+    let (from, to, points) = lambda_grid(a)?;
+    let (zd, orbit) = sc
+        .zero_dynamics()?
+        .ok_or_else(|| crate::bad_input(format!("scenario `{}`: [gait] is missing", sc.name)))?;
+    let robot = sc.robot_model()?;
+    let zero_dynamics = ZeroDynamicsLambda {
+        fixed_point: robot.stance_leg_rate(&zd.pre_impact_state(&orbit)),
+        slope: orbit.slope,
+    };
+    // Built once, so that the workers cannot meet a scenario that does not build.
+    drop(closed_loop(&sc, fb)?);
+    let make = || loop_of(&sc, fb);
+    let started = std::time::Instant::now();
+    let map = lambda_map_with(&make, from, to, points, &RabbitState::zeros(), [0.0, 0.0]);
+    super::report_rate("poincare", points, started.elapsed());
+    let prov = provenance(
+        "poincare",
+        fb,
+        &serde_json::json!({"from": from, "to": to, "points": points}),
+        &sc,
+    )?;
+    let out = RabbitPoincare {
+        scenario: &sc.name,
+        robot: "rabbit",
+        feedback: fb.name(),
+        map: &map,
+        zero_dynamics,
+        fixed_point_difference: map
+            .fixed_point
+            .map(|x| (x - zero_dynamics.fixed_point).abs()),
+        slope_difference: map.slope.map(|s| (s - zero_dynamics.slope).abs()),
+        fingerprint: prov.fingerprint.clone(),
+        run: prov.run.clone(),
+    };
+    if let Some(dir) = &a.out {
+        write_csv(
+            &dir.join("lambda.csv"),
+            &super::poincare::HEADER,
+            map.points.iter().map(|p| {
+                vec![
+                    p.thetadot1_initial,
+                    p.thetadot1.unwrap_or(f64::NAN),
+                    p.lambda.unwrap_or(f64::NAN),
+                ]
+            }),
+        )?;
+        write_json(&dir.join("poincare.json"), &out)?;
+    }
+    if a.json {
+        crate::outln!("{}", serde_json::to_string(&out)?)?;
+        return Ok(());
+    }
+    let defined = map.points.iter().filter(|p| p.lambda.is_some()).count();
+    crate::outln!(
+        "RABBIT lambda (closed loop, {} feedback) defined at {defined} of {} points; domain of thetadot-(T_I^1): {:?} rad/s",
+        fb.name(),
+        map.points.len(),
+        map.domain
+    )?;
+    match (map.fixed_point, map.slope) {
+        (Some(x), Some(s)) => crate::outln!(
+            "fixed point {x:.8} rad/s, slope {s:.6}: {}",
+            if s.abs() < 1.0 { "stable" } else { "unstable" }
+        )?,
+        _ => crate::outln!("no fixed point bracketed on the grid")?,
+    }
+    crate::outln!(
+        "zero dynamics: fixed point {:.8} rad/s, slope delta^2 = {:.6}",
+        zero_dynamics.fixed_point,
+        zero_dynamics.slope
+    )?;
+    Ok(())
+}
+
+/// RABBIT's basin grid (`docs/decisions.md` §27): the start is the pre-impact state on the
+/// zero-dynamics manifold whose virtual stance leg turns at `θ̇⁻`, moved off it by `Δψ` and
+/// `Δψ̇` on the torso (the swing knee then set to keep the foot on the ground).
+#[derive(Debug, Clone, Copy, Serialize)]
+struct RabbitBasinGrid {
+    /// Values on the axes `[Δψ, Δψ̇, θ̇⁻]`.
+    grid: [usize; 3],
+    /// Range of `Δψ` (rad).
+    dpsi_offset: [f64; 2],
+    /// Range of `Δψ̇` (rad/s).
+    dpsidot_offset: [f64; 2],
+    /// Range of `θ̇⁻` (rad/s).
+    thetadot_minus: [f64; 2],
+    max_steps: usize,
+    /// A point has converged once `|θ̇⁻ - θ̇⁻*|` stays below this (rad/s).
+    tolerance: f64,
+}
+
+/// The value `i` of `n` evenly spaced in `r` (the middle for one).
+fn axis(n: usize, r: [f64; 2], i: usize) -> f64 {
+    if n == 1 {
+        0.5 * (r[0] + r[1])
+    } else {
+        r[0] + (r[1] - r[0]) * i as f64 / (n - 1) as f64
+    }
+}
+
+impl RabbitBasinGrid {
+    fn len(&self) -> usize {
+        self.grid.iter().product()
+    }
+
+    /// `(Δψ, Δψ̇, θ̇⁻)` of point `index` (θ̇⁻ fastest).
+    fn point(&self, index: usize) -> (f64, f64, f64) {
+        let [np, nd, nt] = self.grid;
+        let (ip, rest) = (index / (nd * nt), index % (nd * nt));
+        let (id, it) = (rest / nt, rest % nt);
+        (
+            axis(np, self.dpsi_offset, ip),
+            axis(nd, self.dpsidot_offset, id),
+            axis(nt, self.thetadot_minus, it),
+        )
+    }
+}
+
+#[derive(Serialize)]
+struct BasinRow {
+    index: usize,
+    dpsi_offset: f64,
+    dpsidot_offset: f64,
+    thetadot_minus: f64,
+    converged: bool,
+    steps: Option<usize>,
+    outcome: &'static str,
+}
+
+#[derive(Serialize)]
+struct RabbitBasin {
+    scenario: String,
+    robot: &'static str,
+    feedback: &'static str,
+    #[serde(flatten)]
+    grid: RabbitBasinGrid,
+    /// The closed loop's cycle `θ̇⁻*` (rad/s).
+    cycle_thetadot_minus: f64,
+    points: usize,
+    converged: usize,
+    share: f64,
+    fingerprint: String,
+    run: RunRecord,
+}
+
+/// `biped basin` on RABBIT: a grid over the torso's angle and rate offsets and the virtual
+/// stance leg's rate before an impact; a point converges if `θ̇⁻` settles within 1e-3 rad/s of
+/// the cycle's, as for the three-link biped.
+pub fn basin(sc: &RabbitScenario, a: &BasinArgs) -> Result<()> {
+    let (sc, fb) = apply(sc, &a.run)?;
+    if a.shard.is_some() {
+        return Err(crate::bad_input(
+            "--shard: RABBIT's basin is not sharded yet",
+        ));
+    }
+    if a.resume {
+        return Err(crate::bad_input(
+            "--resume: RABBIT's basin is not checkpointed yet",
+        ));
+    }
+    let n = super::parse_grid(&a.grid, &["NPSI", "NDPSI", "NTHETA"], "5x5x11")?;
+    if a.max_steps == 0 || a.max_steps > 10_000 {
+        return Err(crate::bad_input(format!(
+            "--max-steps {}: must be in [1, 10000]",
+            a.max_steps
+        )));
+    }
+    let grid = RabbitBasinGrid {
+        grid: [n[0], n[1], n[2]],
+        dpsi_offset: [-0.1, 0.1],
+        dpsidot_offset: [-0.5, 0.5],
+        thetadot_minus: [-3.0, -0.5],
+        max_steps: a.max_steps,
+        tolerance: 1e-3,
+    };
+    let robot = sc.robot_model()?;
+    // The cycle: the loop walked from the gait's fixed point.
+    let fixed = sc
+        .fixed_point()?
+        .ok_or_else(|| crate::bad_input(format!("scenario `{}`: [gait] is missing", sc.name)))?;
+    let mut lp = closed_loop(&sc, fb)?;
+    let cycle = biped_core::analysis::cycle_rate(&mut lp, &fixed, WARMUP_STEPS).ok_or_else(|| {
+        anyhow::anyhow!(
+            "scenario `{}`: the loop walked from the gait's fixed point does not settle on a period-one cycle",
+            sc.name
+        )
+    })?;
+    let controller = sc.controller()?;
+    let start = |i: usize| {
+        let (dpsi, dpsidot, thetadot) = grid.point(i);
+        let on_z =
+            biped_core::control::Controller::<Rabbit>::zero_dynamics_point(&controller, thetadot)
+                .unwrap_or_else(RabbitState::zeros);
+        let mut z = robot.section_coordinates(&on_z);
+        z[4] += dpsidot;
+        z[8] += dpsi;
+        let x = robot.state_on_section(&z);
+        (x, x)
+    };
+    let make = || loop_of(&sc, fb);
+    let bar = crate::output::progress_bar(grid.len() as u64, "basin {bar:40} {pos}/{len}");
+    let started = std::time::Instant::now();
+    let walked = walk_points(
+        &make,
+        StartAt::BeforeImpact,
+        start,
+        0..grid.len(),
+        grid.max_steps,
+        &|| bar.inc(1),
+    );
+    bar.finish_and_clear();
+    super::report_rate("basin", grid.len(), started.elapsed());
+    let rows: Vec<BasinRow> = walked
+        .iter()
+        .enumerate()
+        .map(|(i, (o, rates))| {
+            let since = settled_since(rates, cycle, grid.tolerance);
+            let converged = *o == Outcome::Walking && since.is_some();
+            let (dpsi, dpsidot, thetadot) = grid.point(i);
+            BasinRow {
+                index: i,
+                dpsi_offset: dpsi,
+                dpsidot_offset: dpsidot,
+                thetadot_minus: thetadot,
+                converged,
+                steps: since.filter(|_| converged),
+                outcome: o.name(),
+            }
+        })
+        .collect();
+    let converged = rows.iter().filter(|r| r.converged).count();
+    let prov = provenance("basin", fb, &grid, &sc)?;
+    let s = RabbitBasin {
+        scenario: sc.name.clone(),
+        robot: "rabbit",
+        feedback: fb.name(),
+        grid,
+        cycle_thetadot_minus: cycle,
+        points: rows.len(),
+        converged,
+        share: converged as f64 / rows.len() as f64,
+        fingerprint: prov.fingerprint,
+        run: prov.run,
+    };
+    if let Some(dir) = &a.out {
+        let mut csv = String::from(
+            "index,dpsi_offset_rad,dpsidot_offset_rad_per_s,thetadot_minus_rad_per_s,converged,steps,outcome\n",
+        );
+        for r in &rows {
+            csv.push_str(&format!(
+                "{},{},{},{},{},{},{}\n",
+                r.index,
+                fmt_num(r.dpsi_offset),
+                fmt_num(r.dpsidot_offset),
+                fmt_num(r.thetadot_minus),
+                r.converged as u8,
+                r.steps.map(|v| v.to_string()).unwrap_or_default(),
+                r.outcome
+            ));
+        }
+        write_atomic(&dir.join("basin.csv"), csv.as_bytes())?;
+        write_json(&dir.join("basin.json"), &s)?;
+    }
+    if a.json {
+        crate::outln!("{}", serde_json::to_string(&s)?)?;
+    } else {
+        crate::outln!(
+            "basin of {} (RABBIT, {} feedback): {} of {} points reach the cycle thetadot- = {:.6} rad/s (share {:.3}); axes: torso angle offset in {:?} rad, torso rate offset in {:?} rad/s, thetadot- in {:?} rad/s on the zero-dynamics manifold",
+            s.scenario,
+            s.feedback,
+            s.converged,
+            s.points,
+            cycle,
+            s.share,
+            grid.dpsi_offset,
+            grid.dpsidot_offset,
+            grid.thetadot_minus
+        )?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_streamed_rabbit_trajectory_is_the_kept_one_byte_for_byte() {
+        let sc = RabbitScenario::rabbit();
+        let robot = sc.robot_model().unwrap();
+        let mut lp = sc.closed_loop(FeedbackKind::TrueState).unwrap();
+        let x0 = sc.initial_state().unwrap().unwrap();
+        let header = trajectory_header();
+        let header: Vec<&str> = header.iter().map(String::as_str).collect();
+        crate::record::assert_streamed_equals_kept(
+            &[50],
+            &header,
+            &|s| trajectory_row(&robot, s),
+            &mut |hooks| lp.run(&x0, 3, hooks).steps_completed,
+        );
+    }
+}
