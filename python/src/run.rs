@@ -363,7 +363,14 @@ pub fn simulate(
             }
             compass_run(py, &sc, &a)
         }
-        AnyScenario::Rabbit(sc) => Err(crate::to_py_err(config::refuse_rabbit(&sc, "simulate"))),
+        AnyScenario::Rabbit(sc) => {
+            if user.is_some() || controller.is_some_and(|c| !c.is_none()) {
+                return Err(pyo3::exceptions::PyValueError::new_err(
+                    "RABBIT's loop runs its own feedback controller on the true state (no estimator supports rabbit yet): observer= and controller= objects are not taken for it",
+                ));
+            }
+            rabbit_run(py, &sc, &a)
+        }
         AnyScenario::ThreeLink(mut sc) => {
             let raised: Raised = Default::default();
             let obs = user.instance(py)?;
@@ -471,6 +478,77 @@ pub fn simulate(
 }
 
 /// The compass gait's run, as `biped simulate` on it.
+/// The columns of RABBIT's `x` and `x_hat` (the state `[q̇; q]`).
+const RABBIT_STATE: [&str; 10] = [
+    "ddelta1_rad_per_s",
+    "ddelta2_rad_per_s",
+    "dkappa1_rad_per_s",
+    "dkappa2_rad_per_s",
+    "dpsi_rad_per_s",
+    "delta1_rad",
+    "delta2_rad",
+    "kappa1_rad",
+    "kappa2_rad",
+    "psi_rad",
+];
+
+/// `simulate` on RABBIT: the CLI's loop and report (`biped::commands::rabbit`), the samples
+/// kept in memory for the arrays.
+fn rabbit_run(
+    py: Python<'_>,
+    sc: &biped_core::scenario::RabbitScenario,
+    a: &biped::cli::SimulateArgs,
+) -> PyResult<Run> {
+    use biped::commands::rabbit;
+    let (steps, record_every) = (a.steps, a.record_every);
+    let done = py
+        .detach(|| {
+            crate::guarded(|| {
+                let mut p = rabbit::prepare(sc, &a.run)?;
+                let mut rec = Recorder::new(record_every);
+                let x0 = p.x0;
+                let summary = p.lp.run(&x0, steps, &mut rec);
+                let recent = &rec.steps[rec.steps.len().saturating_sub(3)..];
+                let report = rabbit::report(
+                    &p,
+                    &summary,
+                    &rec.steps,
+                    rec.steps.iter().cloned().map(Ok),
+                    recent,
+                    (steps, record_every),
+                )?;
+                let json = serde_json::to_string(&report)?;
+                let doc = serde_json::to_value(&report)?;
+                let fingerprint = doc["fingerprint"].as_str().unwrap_or_default().to_string();
+                Ok((
+                    json,
+                    serde_json::to_value(&rec.steps)?,
+                    doc["limit_cycle"].clone(),
+                    summary.outcome.clone(),
+                    fingerprint,
+                    summary.steps_completed,
+                    p.feedback.name().to_string(),
+                    rec,
+                ))
+            })
+        })
+        .map_err(crate::to_py_err)?;
+    let (json, steps_json, limit_cycle, outcome, fingerprint, completed, feedback, rec) = done;
+    make_run(
+        py,
+        &rec,
+        &RABBIT_STATE,
+        4,
+        json,
+        feedback,
+        &steps_json,
+        &outcome,
+        &limit_cycle,
+        Some(fingerprint),
+        completed,
+    )
+}
+
 fn compass_run(
     py: Python<'_>,
     sc: &biped_core::scenario::CompassGaitScenario,

@@ -115,6 +115,7 @@ def test_a_run_has_float64_arrays_of_the_documented_shapes():
          dict(observer="high-gain", velocities="differentiated", encoder_counts=4096, model_error=0.05,
               friction=0.5, guard="contact", seed=3, steps=6)),
         ("compass-gait", ["--steps", "8"], dict(steps=8)),
+        ("rabbit", ["--steps", "3"], dict(steps=3)),
     ],
 )
 def test_a_run_is_the_cli_run_byte_for_byte(biped_cli, scenario, flags, kwargs):
@@ -157,9 +158,12 @@ def test_simulate_options_are_checked_with_the_cli_messages():
         assert any(m in str(e.value) for m in msg.split("|")), (kwargs, str(e.value))
     with pytest.raises(ValueError, match="the compass gait is passive"):
         bo.simulate("compass-gait", friction=1.0)
-    # RABBIT has its model and gait but no feedback controller yet: refused with the CLI's words.
-    with pytest.raises(ValueError, match="`simulate` needs a feedback controller, and RABBIT has none yet"):
-        bo.simulate("rabbit", steps=2)
+    # RABBIT walks under its feedback controller on the true state; no estimator supports it
+    # yet: an observer is refused with the CLI's words.
+    with pytest.raises(ValueError, match="no estimator supports rabbit yet"):
+        bo.simulate("rabbit", observer="smo", steps=2)
+    rb = bo.simulate("rabbit", steps=2)
+    assert rb.outcome == "walking" and rb.x.shape[1] == 10 and rb.torque.shape[1] == 4
 
 
 def test_every_registered_observer_runs():
@@ -225,6 +229,12 @@ def test_basin_is_biped_basin_and_reports_progress(biped_cli):
     assert sorted(calls) == [(i, 12) for i in range(1, 13)]
     with pytest.raises(ValueError, match="--grid `2x2`: expected a 3-axis grid"):
         bo.basin("paper-smo", grid="2x2")
+    # RABBIT's basin (torso angle and rate offsets, the stance leg's rate) is its CLI's too.
+    calls = []
+    rb = bo.basin("rabbit", grid="1x1x2", max_steps=3, progress=lambda done, total: calls.append((done, total)))
+    doc = json.loads(biped_cli("basin", "--scenario", "rabbit", "--grid", "1x1x2", "--max-steps", "3", "--json"))
+    assert tolist({k: v for k, v in rb.items() if k != "basin"}) == doc
+    assert len(rb["basin"]["index"]) == 2 and sorted(calls) == [(1, 2), (2, 2)]
 
 
 def test_benchmark_quick_is_biped_benchmark(biped_cli):

@@ -8,14 +8,16 @@
 use crate::cli::{BasinArgs, FeedbackArg, LoopArgs, PoincareArgs, ReturnMapArgs, SimulateArgs};
 use crate::fingerprint::{Provenance, RunRecord};
 use crate::output::{fmt_num, print_json, write_atomic, write_csv, write_json};
-use crate::record::{RunRecorder, Steps, TrajectoryWriter};
+use crate::record::{RunRecorder, TrajectoryWriter};
 use anyhow::Result;
 use biped_core::analysis::basin::{settled_since, walk_points};
 use biped_core::analysis::poincare::{LambdaMap, ReturnMap, lambda_map_with, return_map_with};
 use biped_core::robots::Robot;
 use biped_core::robots::rabbit::{Rabbit, RabbitState, STATE_NAMES};
 use biped_core::scenario::{FeedbackKind, RabbitFeedback, RabbitScenario};
-use biped_core::simulate::{ClosedLoop, LimitCycle, Outcome, Recorder, Sample, StartAt};
+use biped_core::simulate::{
+    ClosedLoop, LimitCycle, Outcome, Recorder, Sample, StartAt, StepRecord,
+};
 use nalgebra::Vector4;
 use serde::Serialize;
 
@@ -216,16 +218,17 @@ struct OverallGait {
     mean_step_length_m: f64,
 }
 
-/// The JSON document of a RABBIT run.
-#[derive(Serialize)]
-struct Report<'a> {
+/// The JSON document of a RABBIT run (`biped simulate --json`; the Python package's
+/// `Run.json`), over the step records as the run keeps them (`T`: spooled, or in memory).
+#[derive(Debug, Serialize)]
+pub struct Report<'a, T: Serialize> {
     scenario: &'a str,
     robot: &'static str,
     feedback: &'static str,
     outcome: &'static str,
     outcome_detail: &'a Outcome,
     steps_completed: usize,
-    steps: &'a Steps<RabbitState>,
+    steps: &'a T,
     /// Per step: period (s), step length (m), speed (m/s).
     gait: Vec<StepGait>,
     /// Over the walk.
@@ -269,28 +272,45 @@ fn trajectory_row(robot: &Rabbit, s: &Sample<RabbitState, Vector4<f64>>) -> Vec<
     r
 }
 
-/// `biped simulate` on RABBIT.
-pub fn simulate(sc: &RabbitScenario, a: &SimulateArgs) -> Result<()> {
-    let (sc, fb) = apply(sc, &a.run)?;
-    let mut lp = closed_loop(&sc, fb)?;
-    let robot = sc.robot_model()?;
-    let x0 = initial_state(&sc)?;
-    let reference = orbit_reference(&sc)?;
-    let header = trajectory_header();
-    let header: Vec<&str> = header.iter().map(String::as_str).collect();
-    let mut rec = RunRecorder::new(a.steps, a.out.as_deref());
-    if let Some(dir) = &a.out {
-        rec = rec.with_trajectory(TrajectoryWriter::create(
-            &dir.join("trajectory.csv"),
-            &header,
-            a.record_every,
-            Box::new(|s| trajectory_row(&robot, s)),
-        )?);
-    }
-    let summary = lp.run(&x0, a.steps, &mut rec);
-    let steps = rec.finish()?;
+/// What a RABBIT run needs, from its scenario and loop options: the scenario as run, the
+/// feedback path, the loop, the initial state (before an impact).
+#[derive(Debug)]
+pub struct Prepared {
+    /// The scenario with the loop options applied.
+    pub scenario: RabbitScenario,
+    /// The feedback path.
+    pub feedback: RabbitFeedback,
+    /// The closed loop.
+    pub lp: ClosedLoop<Rabbit>,
+    /// The initial state.
+    pub x0: RabbitState,
+}
+
+/// Applies the loop options and builds the loop (every refusal a bad input).
+pub fn prepare(sc: &RabbitScenario, a: &LoopArgs) -> Result<Prepared> {
+    let (scenario, feedback) = apply(sc, a)?;
+    let lp = closed_loop(&scenario, feedback)?;
+    let x0 = initial_state(&scenario)?;
+    Ok(Prepared {
+        scenario,
+        feedback,
+        lp,
+        x0,
+    })
+}
+
+/// The report of a finished run, `records` its step records in order.
+pub fn report<'a, T: Serialize>(
+    p: &'a Prepared,
+    summary: &'a biped_core::simulate::RunSummary<RabbitState>,
+    steps: &'a T,
+    records: impl Iterator<Item = Result<StepRecord<RabbitState>>>,
+    recent: &[StepRecord<RabbitState>],
+    (n_steps, record_every): (usize, usize),
+) -> Result<Report<'a, T>> {
+    let sc = &p.scenario;
     let mut gait = Vec::with_capacity(summary.steps_completed);
-    for r in steps.iter() {
+    for r in records {
         let r = r?;
         gait.push(StepGait {
             step: r.index,
@@ -312,28 +332,57 @@ pub fn simulate(sc: &RabbitScenario, a: &SimulateArgs) -> Result<()> {
             mean_step_length_m: distance / n,
         }
     });
-    let report = Report {
+    Ok(Report {
         scenario: &sc.name,
         robot: "rabbit",
-        feedback: fb.name(),
+        feedback: p.feedback.name(),
         outcome: summary.outcome.name(),
         outcome_detail: &summary.outcome,
         steps_completed: summary.steps_completed,
-        steps: &steps,
+        steps,
         gait,
         overall,
-        limit_cycle: LimitCycle::detect(steps.recent(), 1e-6),
-        zero_dynamics_orbit: reference,
-        initial_state: x0.as_slice().to_vec(),
+        limit_cycle: LimitCycle::detect(recent, 1e-6),
+        zero_dynamics_orbit: orbit_reference(sc)?,
+        initial_state: p.x0.as_slice().to_vec(),
         final_state: summary.final_state.as_slice().to_vec(),
         fingerprint: provenance(
             "simulate",
-            fb,
-            &serde_json::json!({"steps": a.steps, "record_every": a.record_every}),
-            &sc,
+            p.feedback,
+            &serde_json::json!({"steps": n_steps, "record_every": record_every}),
+            sc,
         )?
         .fingerprint,
-    };
+    })
+}
+
+/// `biped simulate` on RABBIT.
+pub fn simulate(sc: &RabbitScenario, a: &SimulateArgs) -> Result<()> {
+    let mut p = prepare(sc, &a.run)?;
+    let robot = p.scenario.robot_model()?;
+    let header = trajectory_header();
+    let header: Vec<&str> = header.iter().map(String::as_str).collect();
+    let mut rec = RunRecorder::new(a.steps, a.out.as_deref());
+    if let Some(dir) = &a.out {
+        rec = rec.with_trajectory(TrajectoryWriter::create(
+            &dir.join("trajectory.csv"),
+            &header,
+            a.record_every,
+            Box::new(|s| trajectory_row(&robot, s)),
+        )?);
+    }
+    let x0 = p.x0;
+    let summary = p.lp.run(&x0, a.steps, &mut rec);
+    let steps = rec.finish()?;
+    let report = report(
+        &p,
+        &summary,
+        &steps,
+        steps.iter(),
+        steps.recent(),
+        (a.steps, a.record_every),
+    )?;
+    let (sc, reference) = (&p.scenario, report.zero_dynamics_orbit);
     if let Some(dir) = &a.out {
         write_json(&dir.join("summary.json"), &report)?;
     }
@@ -720,7 +769,12 @@ pub fn basin(sc: &RabbitScenario, a: &BasinArgs) -> Result<()> {
         (x, x)
     };
     let make = || loop_of(&sc, fb);
-    let bar = crate::output::progress_bar(grid.len() as u64, "basin {bar:40} {pos}/{len}");
+    let bar = crate::output::progress_bar(
+        grid.len() as u64,
+        "basin {bar:40} {pos}/{len} points, {elapsed} elapsed, ETA {eta}",
+    );
+    let total = grid.len();
+    let done_count = std::sync::atomic::AtomicUsize::new(0);
     let started = std::time::Instant::now();
     let walked = walk_points(
         &make,
@@ -728,7 +782,13 @@ pub fn basin(sc: &RabbitScenario, a: &BasinArgs) -> Result<()> {
         start,
         0..grid.len(),
         grid.max_steps,
-        &|| bar.inc(1),
+        &|| {
+            bar.inc(1);
+            if let Some(p) = &a.progress {
+                let n = done_count.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                (p.0)(n, total);
+            }
+        },
     );
     bar.finish_and_clear();
     super::report_rate("basin", grid.len(), started.elapsed());
