@@ -226,8 +226,8 @@ pub struct ScenarioShowArgs {
 #[derive(Args, Debug, Clone)]
 pub struct ScenarioArgs {
     /// A built-in scenario: paper-smo (section IV.2.1), paper-step-by-step (IV.3.2),
-    /// compass-gait (Drake's passive walker) or rabbit (the five-link RABBIT: for inspect and
-    /// gait; no feedback controller yet).
+    /// compass-gait (Drake's passive walker) or rabbit (the five-link RABBIT: its feedback
+    /// controller on the true state; no estimator supports it yet).
     #[arg(long, conflicts_with = "config")]
     pub scenario: Option<String>,
     /// A scenario file (TOML, see scenarios/).

@@ -16,7 +16,7 @@
 //!
 //! Three robots implement them: [`three_link`] (the paper's biped), [`compass_gait`] (the
 //! passive compass gait of Goswami et al. and Drake) and [`rabbit`] (the five-link RABBIT, the
-//! paper's future work; model, impact map and an optimised gait, no controller yet). A new robot is one module here plus an
+//! paper's future work; model, impact map, an optimised gait and its feedback controller). A new robot is one module here plus an
 //! entry in [`ROBOTS`].
 //!
 //! Angles have no chart: every angle may take any finite value, and nothing in the seam
@@ -372,7 +372,7 @@ pub const ROBOTS: &[RobotEntry] = &[
     },
     RobotEntry {
         name: "rabbit",
-        description: "RABBIT, the five-link planar biped: torso, two thighs, two shins, point feet, four motors (hips and knees); model, impact map and an optimised HZD gait, no controller yet (Chevallereau et al. 2003; FROST's five_link_walker.urdf)",
+        description: "RABBIT, the five-link planar biped: torso, two thighs, two shins, point feet, four motors (hips and knees); model, impact map, an optimised HZD gait held by the finite-time decoupling feedback (Chevallereau et al. 2003; FROST's five_link_walker.urdf)",
         dof: 5,
         actuators: 4,
     },

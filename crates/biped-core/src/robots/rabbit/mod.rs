@@ -29,8 +29,11 @@
 //! generic over the scalar); [`Rabbit`] is the robot behind the seam. [`hzd`] holds the
 //! virtual constraints of a hybrid-zero-dynamics gait (Bézier polynomials of the stance leg's
 //! angle, impact invariant) and their hybrid zero dynamics; [`gait`] the periodic gait by
-//! optimisation over them. There is no feedback controller yet (issue 16 item 3), so the CLI
-//! runs only `inspect`, `scenario` and `gait` on RABBIT.
+//! optimisation over them. The feedback that holds the constraints, the paper's finite-time
+//! decoupling law on RABBIT's four outputs, is [`crate::control::rabbit::RabbitController`]
+//! (issue 16 item 3); [`crate::scenario::RabbitScenario::closed_loop`] joins them in a
+//! [`crate::simulate::ClosedLoop`], and the CLI runs `simulate`, `return-map`, `poincare` and
+//! `basin` on it with true-state feedback (no estimator supports RABBIT yet).
 
 pub mod gait;
 pub mod hzd;
