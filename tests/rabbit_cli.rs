@@ -185,7 +185,7 @@ fn rabbit_refuses_an_observer_and_bad_settings_by_name() {
         assert!(file.contains(from), "{from}");
         file.replace(from, to)
     };
-    let offset = "offset = [0.3, -0.5, 0.5, 0.0, -0.3, 0.0, 0.0, 0.0, 0.05]";
+    let offset = "offset = [0.3, -0.5, 0.5, 0.0, -0.3, -0.05, -0.05, 0.0, 0.05]";
     for (text, needles) in [
         (
             with("alpha = 0.9", "alpha = 1.5"),
@@ -214,6 +214,19 @@ fn rabbit_refuses_an_observer_and_bad_settings_by_name() {
                 "offset = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0]",
             ),
             vec!["r.toml: [initial]", "`offset`", "below the ground"],
+        ),
+        (
+            // The whole robot turned backwards about its stance foot: the swing knee is more
+            // than a shin above the ground, so no posture has the swing foot down.
+            with(
+                offset,
+                "offset = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.05]",
+            ),
+            vec![
+                "r.toml: [initial]",
+                "`offset`",
+                "above the ground: no double-support posture",
+            ],
         ),
         (
             // A scenario without a gait has nothing for the feedback to hold.

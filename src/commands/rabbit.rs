@@ -643,8 +643,9 @@ pub fn poincare(sc: &RabbitScenario, a: &PoincareArgs) -> Result<()> {
 }
 
 /// RABBIT's basin grid (`docs/decisions.md` §27): the start is the pre-impact state on the
-/// zero-dynamics manifold whose virtual stance leg turns at `θ̇⁻`, moved off it by `Δψ` and
-/// `Δψ̇` on the torso (the swing knee then set to keep the foot on the ground).
+/// zero-dynamics manifold whose virtual stance leg turns at `θ̇⁻`, its torso turned by `Δψ` and
+/// turning `Δψ̇` faster against the legs, whose absolute angles and rates stay (`ψ + Δψ`,
+/// `δi - Δψ`, and the same for the rates): the feet stay on the ground and `θ̇⁻` stays.
 #[derive(Debug, Clone, Copy, Serialize)]
 struct RabbitBasinGrid {
     /// Values on the axes `[Δψ, Δψ̇, θ̇⁻]`.
@@ -744,7 +745,6 @@ pub fn basin(sc: &RabbitScenario, a: &BasinArgs) -> Result<()> {
         max_steps: a.max_steps,
         tolerance: 1e-3,
     };
-    let robot = sc.robot_model()?;
     // The cycle: the loop walked from the gait's fixed point.
     let fixed = sc
         .fixed_point()?
@@ -762,10 +762,14 @@ pub fn basin(sc: &RabbitScenario, a: &BasinArgs) -> Result<()> {
         let on_z =
             biped_core::control::Controller::<Rabbit>::zero_dynamics_point(&controller, thetadot)
                 .unwrap_or_else(RabbitState::zeros);
-        let mut z = robot.section_coordinates(&on_z);
-        z[4] += dpsidot;
-        z[8] += dpsi;
-        let x = robot.state_on_section(&z);
+        let mut x = on_z;
+        // x = [δ̇1, δ̇2, κ̇1, κ̇2, ψ̇, δ1, δ2, κ1, κ2, ψ]: the torso alone moves.
+        for (i, d) in [(0, -dpsidot), (1, -dpsidot), (4, dpsidot)] {
+            x[i] += d;
+        }
+        for (i, d) in [(5, -dpsi), (6, -dpsi), (9, dpsi)] {
+            x[i] += d;
+        }
         (x, x)
     };
     let make = || loop_of(&sc, fb);

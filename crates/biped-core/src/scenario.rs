@@ -651,11 +651,12 @@ pub struct RabbitInitial {
 }
 
 /// The built-in perturbation of RABBIT's fixed point, a push off the zero-dynamics manifold
-/// that the feedback must undo (`docs/decisions.md` §27): the hips' rates `δ̇1 + 0.3`,
-/// `δ̇2 - 0.5`, the stance knee's `κ̇1 + 0.5`, the torso's `ψ̇ - 0.3` rad/s (clockwise: forward)
-/// and its angle `ψ + 0.05` rad.
+/// that the feedback must undo (`docs/decisions.md` §27): the rates `δ̇1 + 0.3`, `δ̇2 - 0.5`,
+/// `κ̇1 + 0.5`, `ψ̇ - 0.3` rad/s, and the torso turned 0.05 rad counter-clockwise (backwards)
+/// against the legs, whose absolute angles stay (`ψ + 0.05`, `δ1 - 0.05`, `δ2 - 0.05` rad), so
+/// the posture stays in double support.
 fn rabbit_initial_offset() -> [f64; 9] {
-    [0.3, -0.5, 0.5, 0.0, -0.3, 0.0, 0.0, 0.0, 0.05]
+    [0.3, -0.5, 0.5, 0.0, -0.3, -0.05, -0.05, 0.0, 0.05]
 }
 
 impl Default for RabbitInitial {
@@ -906,6 +907,31 @@ impl RabbitScenario {
             use crate::robots::Robot;
             robot.validate_state(&x, "initial")?;
             physically_possible(&robot, &x, "offset")?;
+            // The run starts with the impact: the posture must be in double support.
+            let pose = robot.pose(&x, &mut ());
+            let bad = |value: f64, reason: String| {
+                Err(ScenarioError::Model(ModelError::InvalidState {
+                    what: "initial".into(),
+                    field: "offset",
+                    value,
+                    reason,
+                }))
+            };
+            if pose.swing_foot_height.abs() > 1e-9 {
+                return bad(
+                    pose.swing_foot_height,
+                    format!(
+                        "leaves the swing foot {:.4} m above the ground: no double-support posture (the swing knee is more than a shin above the ground; the value is the foot's height, m)",
+                        pose.swing_foot_height
+                    ),
+                );
+            }
+            if pose.step_length <= 0.0 {
+                return bad(
+                    pose.step_length,
+                    "puts the swing foot behind the stance foot: no foot strike (the value is the step length, m)".into(),
+                );
+            }
         }
         Ok(())
     }
