@@ -455,6 +455,17 @@ pub(crate) fn widen_for_late_contact<const N: usize>(
     contact_delay: f64,
     impact_velocity_var: f64,
 ) {
+    widen_for_late_contact_dof(p, 3, contact_delay, impact_velocity_var);
+}
+
+/// [`widen_for_late_contact`] for a robot of `dof` coordinates, the state's first `2 dof`
+/// entries `[q̇; q]` (RABBIT's EKF: `dof = 5`).
+pub(crate) fn widen_for_late_contact_dof<const N: usize>(
+    p: &mut SMatrix<f64, N, N>,
+    dof: usize,
+    contact_delay: f64,
+    impact_velocity_var: f64,
+) {
     // A contact sensed up to `τ` late: the estimate crossed the impact map at the wrong
     // instant, by an unknown `u τ` with `u` uniform in [0, 1]; its velocities are off by at
     // most the accelerations' change times that, its angles by the velocity jump times it
@@ -462,9 +473,9 @@ pub(crate) fn widen_for_late_contact<const N: usize>(
     let tau = contact_delay;
     let qd = impact_velocity_var + (2.0 * JOINT_ACCELERATION_BOUND * tau).powi(2) / 3.0;
     let qa = (IMPACT_VELOCITY_JUMP_BOUND * tau).powi(2) / 3.0;
-    for i in 0..3 {
+    for i in 0..dof {
         p[(i, i)] += qd;
-        p[(i + 3, i + 3)] += qa;
+        p[(i + dof, i + dof)] += qa;
     }
 }
 
@@ -586,11 +597,11 @@ impl EkfObserver {
 
 /// A filter's state `xi` and covariance `p` (any size `N`) checked: every entry finite and
 /// the first `positive` variances positive; `x_hat` is the state the fault shows.
-pub(crate) fn check_filter<const N: usize>(
+pub(crate) fn check_filter<const N: usize, const K: usize>(
     xi: &SVector<f64, N>,
     p: &SMatrix<f64, N, N>,
     positive: usize,
-    x_hat: &StateVector,
+    x_hat: &SVector<f64, K>,
 ) -> Result<(), ObserverFault> {
     if !xi.iter().all(|v| v.is_finite()) {
         return Err(fault("non-finite estimate", x_hat));
@@ -609,7 +620,7 @@ pub(crate) fn check_filter<const N: usize>(
     Ok(())
 }
 
-pub(crate) fn fault(what: &str, x: &StateVector) -> ObserverFault {
+pub(crate) fn fault<const K: usize>(what: &str, x: &SVector<f64, K>) -> ObserverFault {
     ObserverFault {
         cause: format!("{what} (x̂ = {:?})", x.as_slice()),
     }

@@ -94,9 +94,11 @@ pub trait StateObserver<R: Robot = ThreeLinkBiped>: Send + Sync {
 pub mod common;
 pub mod ekf;
 pub mod ekf_bias;
+pub mod generic;
 pub mod high_gain;
 pub mod lie;
 pub mod observability;
+pub mod rabbit;
 pub mod registry;
 pub mod step_by_step;
 pub mod twisting;

@@ -1,0 +1,22 @@
+//! RABBIT's estimators (issue 16 item 4): the torso's absolute angle `ψ` and rate `ψ̇` from the
+//! four joint encoders, behind [`super::StateObserver`]`<`[`Rabbit`]`>`.
+//!
+//! * [`observability`]: observer 1's map generalised to four joints and its determinant along
+//!   the optimised gait;
+//! * [`smo`]: the paper's first observer (twisting, eqs. 16-27) on RABBIT;
+//! * [`ekf`]: the extended Kalman filter on RABBIT's hybrid model (exact Jacobians of the RK4
+//!   step and of the impact map by dual numbers), joint angles as measurements, and its
+//!   variant with the double-support geometry as a pseudo-measurement at each contact;
+//! * [`registry`]: RABBIT's estimators by name.
+//!
+//! What is shared with the three-link robot's estimators is reused, not copied: the general
+//! model pieces of [`super::generic`], the Joseph update and the contact update of
+//! [`super::ekf`], the sensor's noise model ([`super::ekf::MeasurementNoise`]), the twisting
+//! gain and the implicit sign of [`super::common`].
+
+pub mod ekf;
+pub mod observability;
+pub mod registry;
+pub mod smo;
+
+
