@@ -54,9 +54,9 @@ impl Default for RabbitSmoParams {
     fn default() -> Self {
         Self {
             pair: DEFAULT_PAIR,
-            lambda_m: 20.0,
-            lambda_big_m: 100.0,
-            lambda_rate: 20.0,
+            lambda_m: 5.0,
+            lambda_big_m: 25.0,
+            lambda_rate: 5.0,
             lambda_angle: 1.0,
             d_min: 1.0,
         }
@@ -65,7 +65,7 @@ impl Default for RabbitSmoParams {
 
 /// The default pair: `(δ1, δ2)`, the two hips (see [`RabbitSmoParams::pair`]; a test checks
 /// that it is [`super::observability::best_pair`] on the stored gait).
-pub const DEFAULT_PAIR: [usize; 2] = [0, 1];
+pub const DEFAULT_PAIR: [usize; 2] = [0, 2];
 
 impl RabbitSmoParams {
     /// Checks the gains (eq. 22 for the twisting pair) and the pair, naming the field
