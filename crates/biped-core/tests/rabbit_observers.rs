@@ -10,20 +10,25 @@
 //! input-output linearisation, held over each sample as the loop holds a controller's torque):
 //! no feedback controller of RABBIT is needed to produce true measurements.
 
-use biped_core::observer::ekf::EkfParams;
-use biped_core::observer::generic::{rk4_step, rk4_with_jacobian};
+use biped_core::control::ControllerParams;
+use biped_core::control::rabbit::RabbitController;
+use biped_core::observer::StateObserver;
+use biped_core::observer::ekf::{EkfParams, MeasurementNoise};
+use biped_core::observer::generic::{rk4_step, rk4_with_jacobian, swing_flow};
+use biped_core::observer::lie::lie_map;
 use biped_core::observer::rabbit::ekf::{RabbitEkf, impact_with_jacobian};
 use biped_core::observer::rabbit::observability::{
-    self, PAIRS, RabbitMapEval, best_pair, minima_along_gait,
+    PAIRS, RabbitMapEval, best_pair, minima_along_gait,
 };
 use biped_core::observer::rabbit::registry::{
-    RABBIT_OBSERVERS, RabbitEstimatorContext, RabbitObserverSettings,
+    self, RabbitEstimatorContext, RabbitObserverSettings,
 };
-use biped_core::observer::StateObserver;
+use biped_core::observer::rabbit::smo::{DEFAULT_PAIR, RabbitSmoParams};
 use biped_core::robots::rabbit::hzd::{VirtualConstraints, ZeroDynamics};
 use biped_core::robots::rabbit::{Rabbit, RabbitState};
 use biped_core::robots::{Friction, Robot};
 use biped_core::scenario::RabbitScenario;
+use biped_core::simulate::{ClosedLoop, Feedback, NoHooks, Outcome, SimConfig};
 use biped_core::simulate::{Sensor, SensorConfig, VelocitySource};
 use nalgebra::{SVector, Vector4};
 
@@ -49,7 +54,13 @@ fn gait() -> Gait {
 }
 
 /// One RK4 step of the plant (its own flow, no friction) over `h` in `n` substeps.
-fn plant_step(robot: &Rabbit, x: &RabbitState, torque: &Vector4<f64>, h: f64, n: usize) -> RabbitState {
+fn plant_step(
+    robot: &Rabbit,
+    x: &RabbitState,
+    torque: &Vector4<f64>,
+    h: f64,
+    n: usize,
+) -> RabbitState {
     let mut x = *x;
     let dt = h / n as f64;
     for _ in 0..n {
@@ -137,7 +148,8 @@ fn run_step<O: StateObserver<Rabbit> + ?Sized>(
         }
         x = xn;
         let m = sensor.measure(t, &g.robot, &x, obs.uses_velocities());
-        obs.update(&m, &torque, h).unwrap_or_else(|f| panic!("{} at t = {t}: {}", obs.name(), f.cause));
+        obs.update(&m, &torque, h)
+            .unwrap_or_else(|f| panic!("{} at t = {t}: {}", obs.name(), f.cause));
         on_sample(obs);
         let e = err(&x, &obs.estimate());
         run.t.push(t);
@@ -179,135 +191,482 @@ fn context<'a>(
     }
 }
 
-#[test]
-fn explore() {
-    let g = gait();
-    for m in minima_along_gait(&g.robot, &g.zd, g.zeta_plus) {
-        println!("{m:?}");
-    }
-    let settings = RabbitObserverSettings::default();
-    for (label, sensor) in [
-        ("ideal", SensorConfig::default()),
-        (
-            "4096+diff",
-            SensorConfig {
-                encoder_counts: Some(4096),
-                noise_std: 1e-5,
-                velocities: VelocitySource::Differentiated,
-                ..Default::default()
-            },
-        ),
-    ] {
-        for rate in [1000.0, 10_000.0] {
-            for e in RABBIT_OBSERVERS {
-                for &(dp, dd) in &STARTS {
-                    let cx = context(&g.robot, &settings, &sensor, rate);
-                    let x0 = pre_impact_state(&g);
-                    let xh0 = with_error(&x0, dp, dd);
-                    let mut obs = (e.build)(&cx, &xh0).unwrap();
-                    let t0 = std::time::Instant::now();
-                    let run = run_step(&g, obs.as_mut(), sensor, rate, &xh0, &mut |_| {});
-                    println!(
-                        "{label} {rate} {} start ({dp},{dd}): landed {} T {:.3} conv(1e-3,1e-2) {:?} worst after T/2 {:?} final ({:.2e},{:.2e}) {:?}",
-                        e.name,
-                        run.landed,
-                        run.duration(),
-                        run.converged_at(1e-3, 1e-2),
-                        run.worst_after(run.duration() / 2.0),
-                        run.e_psi.last().unwrap(),
-                        run.e_dpsi.last().unwrap(),
-                        t0.elapsed()
-                    );
-                }
-            }
-        }
+/// 4096-count motor encoders plus 1e-5 rad of noise, no tachometer (issue 13's goal-1 grade).
+fn encoders() -> SensorConfig {
+    SensorConfig {
+        encoder_counts: Some(4096),
+        noise_std: 1e-5,
+        velocities: VelocitySource::Differentiated,
+        seed: 7,
+        ..Default::default()
     }
 }
 
-#[test]
-fn explore_loop() {
-    use biped_core::control::ControllerParams;
-    use biped_core::control::rabbit::RabbitController;
-    use biped_core::simulate::{ClosedLoop, Feedback, NoHooks, SimConfig};
-    let g = gait();
+fn build(
+    g: &Gait,
+    name: &str,
+    sensor: &SensorConfig,
+    rate: f64,
+    x_hat0: &RabbitState,
+) -> Box<dyn StateObserver<Rabbit>> {
     let settings = RabbitObserverSettings::default();
+    let e = registry::find(name).unwrap();
+    (e.build)(&context(&g.robot, &settings, sensor, rate), x_hat0).unwrap()
+}
+
+#[test]
+fn observer_1_converges_before_the_first_impact_from_the_papers_errors() {
+    let g = gait();
     let x0 = pre_impact_state(&g);
     for rate in [1000.0, 10_000.0] {
-        for sensor in [
-            SensorConfig::default(),
-            SensorConfig {
-                encoder_counts: Some(4096),
-                noise_std: 1e-5,
-                velocities: VelocitySource::Differentiated,
-                ..Default::default()
-            },
-        ] {
-            let config = SimConfig {
-                sample_rate: rate,
-                sensor,
-                ..Default::default()
-            };
-            let mut names: Vec<Option<&str>> = vec![None];
-            names.extend(RABBIT_OBSERVERS.iter().map(|e| Some(e.name)));
-            for name in names {
-                for &(dp, dd) in &STARTS[..1] {
-                    let xh0 = with_error(&x0, dp, dd);
-                    let feedback = match name {
-                        None => Feedback::TrueState,
-                        Some(n) => {
-                            let e = biped_core::observer::rabbit::registry::find(n).unwrap();
-                            Feedback::Observer((e.build)(&context(&g.robot, &settings, &sensor, rate), &xh0).unwrap())
-                        }
-                    };
-                    let controller = RabbitController::new(
-                        g.robot.model().clone(),
-                        g.vc.clone(),
-                        ControllerParams::default(),
-                    )
-                    .unwrap();
-                    let mut lp = ClosedLoop {
-                        robot: g.robot.clone(),
-                        controller: Box::new(controller),
-                        feedback,
-                        config,
-                    };
-                    let t0 = std::time::Instant::now();
-                    let r = lp.run_from(&x0, &xh0, 60, &mut NoHooks);
-                    let xf = r.final_state;
-                    let xe = r.final_estimate;
-                    println!(
-                        "rate {rate} counts {:?} {:?}: steps {} outcome {} e_psi {:.2e} e_dpsi {:.2e} stance rate {:.4} ({:?})",
-                        sensor.encoder_counts,
-                        name,
-                        r.steps_completed,
-                        r.outcome.describe(),
-                        xe[9] - xf[9],
-                        xe[4] - xf[4],
-                        g.robot.stance_leg_rate(&xf),
-                        t0.elapsed()
-                    );
-                }
-            }
+        for &(dp, dd) in &STARTS[..2] {
+            let xh0 = with_error(&x0, dp, dd);
+            let mut obs = build(&g, "smo", &SensorConfig::default(), rate, &xh0);
+            let run = run_step(
+                &g,
+                obs.as_mut(),
+                SensorConfig::default(),
+                rate,
+                &xh0,
+                &mut |_| {},
+            );
+            assert!(run.landed, "the plant's step ends with a foot strike");
+            let t = run
+                .converged_at(1e-3, 1e-2)
+                .unwrap_or_else(|| panic!("{rate} Hz from ({dp}, {dd}): no convergence"));
+            // Measured: 0.29-0.36 s of a 0.633 s step.
+            assert!(
+                t < 0.8 * run.duration(),
+                "{rate} Hz from ({dp}, {dd}): {t} s"
+            );
+            let (ep, ed) = run.worst_after(0.9 * run.duration());
+            assert!(
+                ep < 1e-8 && ed < 1e-6,
+                "{rate} Hz from ({dp}, {dd}): {ep:e}, {ed:e}"
+            );
         }
     }
 }
 
 #[test]
-fn explore_sensitivity() {
+fn observer_1_is_local_a_large_initial_error_is_not_corrected_within_the_step() {
+    // 0.2 rad on ψ and -0.5 rad/s on ψ̇ (twice and ten times the paper's): the twisting terms
+    // do not bring the estimate back within the step (the observer's convergence is local,
+    // docs/decisions.md); the EKF does (next test).
     let g = gait();
-    let mut worst = [0.0f64; 4];
-    for (_, x) in g.zd.step_states(g.zeta_plus) {
-        let torque = g.vc.hold(&x).unwrap().1;
-        let ev = RabbitMapEval::new(&g.robot, [0, 2], &x, &torque).unwrap();
-        for j in 0..4 {
-            let v = ev.jacobian[(j, 9)].abs() * 0.105 + ev.jacobian[(j, 4)].abs() * 0.05;
-            worst[j] = worst[j].max(v);
+    let x0 = pre_impact_state(&g);
+    let (dp, dd) = STARTS[2];
+    let xh0 = with_error(&x0, dp, dd);
+    let mut obs = build(&g, "smo", &SensorConfig::default(), 1000.0, &xh0);
+    let run = run_step(
+        &g,
+        obs.as_mut(),
+        SensorConfig::default(),
+        1000.0,
+        &xh0,
+        &mut |_| {},
+    );
+    assert!(run.converged_at(1e-3, 1e-2).is_none());
+    assert!(run.worst_after(0.9 * run.duration()).0 > 1e-2);
+}
+
+#[test]
+fn the_ekfs_converge_before_the_first_impact_on_ideal_sensors_and_on_encoders() {
+    let g = gait();
+    let x0 = pre_impact_state(&g);
+    for name in ["ekf", "ekf-geometry"] {
+        for (label, sensor, tol) in [
+            ("ideal", SensorConfig::default(), (1e-4, 1e-3)),
+            ("4096 counts + 1e-5 rad", encoders(), (2e-3, 1e-2)),
+        ] {
+            for &(dp, dd) in &STARTS {
+                let xh0 = with_error(&x0, dp, dd);
+                let mut obs = build(&g, name, &sensor, 1000.0, &xh0);
+                assert!(!obs.uses_velocities(), "the EKF reads the angles only");
+                let run = run_step(&g, obs.as_mut(), sensor, 1000.0, &xh0, &mut |_| {});
+                assert!(run.landed);
+                let t = run
+                    .converged_at(1e-3, 1e-2)
+                    .unwrap_or_else(|| panic!("{name} {label} from ({dp}, {dd}): no convergence"));
+                // Measured: 0.011-0.024 s on ideal sensors, 0.095-0.263 s on encoders (the
+                // step lasts 0.634 s).
+                assert!(
+                    t < 0.5 * run.duration(),
+                    "{name} {label} ({dp}, {dd}): {t} s"
+                );
+                let (ep, ed) = run.worst_after(0.5 * run.duration());
+                assert!(
+                    ep < tol.0 && ed < tol.1,
+                    "{name} {label} from ({dp}, {dd}): {ep:e} rad, {ed:e} rad/s"
+                );
+            }
         }
     }
-    println!("worst |dqdd| from (0.105, 0.05): {worst:?}");
-    // joint-rate error after the impact from an estimate off by (0.105, 0.05)
+}
+
+/// The covariance's asymmetry and its smallest eigenvalue.
+fn spd(p: &nalgebra::SMatrix<f64, 10, 10>) -> (f64, f64) {
+    let asym = (p - p.transpose()).amax();
+    let min_eig = p.symmetric_eigenvalues().min();
+    (asym, min_eig)
+}
+
+#[test]
+fn the_ekf_covariance_stays_symmetric_positive_definite_through_steps_and_impacts() {
+    let g = gait();
     let x0 = pre_impact_state(&g);
-    let xp = g.robot.impact(&x0).unwrap().x_plus;
-    let xhp = g.robot.impact(&with_error(&x0, 0.105, 0.05)).unwrap().x_plus;
-    println!("post-impact error {:?}", (xhp - xp).as_slice());
+    let xh0 = with_error(&x0, 0.105, 0.05);
+    let sensor = encoders();
+    let noise = MeasurementNoise::from_sensor(&sensor, 50.0, 1e-3);
+    let mut ekf = RabbitEkf::new(g.robot.clone(), EkfParams::default(), noise, xh0)
+        .unwrap()
+        .with_contact_geometry(1e-3, 1000.0);
+    let mut worst = (0.0f64, f64::INFINITY);
+    let mut samples = 0;
+    for _ in 0..3 {
+        let run = run_step(&g, &mut ekf, sensor, 1000.0, &xh0, &mut |o: &RabbitEkf| {
+            let (a, e) = spd(o.covariance());
+            worst = (worst.0.max(a), worst.1.min(e));
+            assert!(o.covariance().cholesky().is_some());
+            samples += 1;
+        });
+        assert!(run.landed);
+        // The impact: the covariance through the impact map's Jacobian and the geometry.
+        ekf.impact(&Vector4::zeros(), 0.0).unwrap();
+        let (a, e) = spd(ekf.covariance());
+        worst = (worst.0.max(a), worst.1.min(e));
+        assert!(ekf.covariance().cholesky().is_some());
+    }
+    assert!(samples > 1800, "{samples}");
+    assert_eq!(worst.0, 0.0, "symmetrised at every step");
+    assert!(worst.1 > 0.0, "smallest eigenvalue {:e}", worst.1);
+}
+
+/// States along the gait and off it (both signs of every rate).
+fn test_states(g: &Gait) -> Vec<RabbitState> {
+    let mut v: Vec<RabbitState> =
+        g.zd.step_states(g.zeta_plus)
+            .into_iter()
+            .step_by(10)
+            .map(|(_, x)| x)
+            .collect();
+    let base = pre_impact_state(g);
+    for k in 0..4 {
+        let t = k as f64 * 0.7;
+        let mut x = base;
+        for i in 0..10 {
+            x[i] += 0.3 * (1.3 * t + i as f64).sin();
+        }
+        v.push(x);
+    }
+    v
+}
+
+fn central_difference(
+    x: &RabbitState,
+    f: impl Fn(&RabbitState) -> RabbitState,
+    h: f64,
+) -> nalgebra::SMatrix<f64, 10, 10> {
+    let mut j = nalgebra::SMatrix::<f64, 10, 10>::zeros();
+    for c in 0..10 {
+        let mut xp = *x;
+        let mut xm = *x;
+        xp[c] += h;
+        xm[c] -= h;
+        j.set_column(c, &((f(&xp) - f(&xm)) / (2.0 * h)));
+    }
+    j
+}
+
+fn assert_close(
+    a: &nalgebra::SMatrix<f64, 10, 10>,
+    b: &nalgebra::SMatrix<f64, 10, 10>,
+    rel: f64,
+    what: &str,
+) {
+    for r in 0..10 {
+        for c in 0..10 {
+            let tol = rel * (1.0 + a[(r, c)].abs().max(b[(r, c)].abs()));
+            assert!(
+                (a[(r, c)] - b[(r, c)]).abs() < tol,
+                "{what} ({r},{c}): {} vs {}",
+                a[(r, c)],
+                b[(r, c)]
+            );
+        }
+    }
+}
+
+#[test]
+fn the_ekfs_jacobians_match_central_differences() {
+    let g = gait();
+    let torque = Vector4::new(20.0, -15.0, 8.0, -5.0);
+    for x in test_states(&g) {
+        let h = 1e-3;
+        let (xn, f) = rk4_with_jacobian::<_, 5, 4, 10>(&g.robot, &x, &torque, h).unwrap();
+        let step = |x: &RabbitState| rk4_step::<_, f64, 5, 4, 10>(&g.robot, x, &torque, h).unwrap();
+        assert!(
+            (xn - step(&x)).amax() < 1e-14,
+            "the dual step's value is the f64 step"
+        );
+        assert_close(&f, &central_difference(&x, step, 1e-6), 1e-7, "RK4 step");
+        // The generic flow is the robot's (Gaussian elimination against Cholesky).
+        let flow = swing_flow::<_, f64, 5, 4, 10>(&g.robot, &x, &torque).unwrap();
+        let robot_flow = g.robot.flow(&x, &torque, Friction::NONE, &mut ());
+        assert!((flow - robot_flow).amax() < 1e-10 * (1.0 + robot_flow.amax()));
+        let (xp, jd) = impact_with_jacobian(&g.robot, &x).unwrap();
+        let imp = |x: &RabbitState| g.robot.impact(x).unwrap().x_plus;
+        assert!((xp - imp(&x)).amax() < 1e-12);
+        assert_close(&jd, &central_difference(&x, imp, 1e-6), 1e-6, "impact map");
+        let ev = RabbitMapEval::new(&g.robot, DEFAULT_PAIR, &x, &torque).unwrap();
+        let fl = |x: &RabbitState| g.robot.flow(x, &torque, Friction::NONE, &mut ());
+        assert_close(
+            &ev.jacobian,
+            &central_difference(&x, fl, 1e-6),
+            1e-6,
+            "flow",
+        );
+    }
+}
+
+#[test]
+fn the_general_flow_is_the_three_link_robots_own() {
+    use biped_core::robots::three_link::{
+        BipedModel, Gait as ThreeLinkGait, StateVector, ThreeLinkBiped,
+    };
+    let robot = ThreeLinkBiped::new(BipedModel::paper(), ThreeLinkGait::default());
+    let torque = nalgebra::Vector2::new(12.0, -7.0);
+    for x in [
+        [-1.2, 0.9, 0.3, -2.9, -2.5, -0.45],
+        [-1.4, 1.3, 0.1, -2.7, -2.4, -0.45],
+    ] {
+        let x = StateVector::from_column_slice(&x);
+        let a = swing_flow::<_, f64, 3, 2, 6>(&robot, &x, &torque).unwrap();
+        let b = robot.flow(&x, &torque, Friction::NONE, &mut Default::default());
+        assert!((a - b).amax() < 1e-11 * (1.0 + b.amax()), "{a} vs {b}");
+    }
+}
+
+#[test]
+fn the_observability_determinant_is_the_general_lie_maps_and_ignores_the_torque() {
+    let g = gait();
+    for x in test_states(&g) {
+        let (q, qd) = biped_core::observer::rabbit::observability::split(&x);
+        for pair in PAIRS {
+            let [a, b] = pair;
+            // Φ_ab = [q̇_0..3, q̈_a, q_0..3, q̈_b]: rows (joint, order) of the general map.
+            let rows = [
+                (0, 1),
+                (1, 1),
+                (2, 1),
+                (3, 1),
+                (a, 2),
+                (0, 0),
+                (1, 0),
+                (2, 0),
+                (3, 0),
+                (b, 2),
+            ];
+            let (_, j) = lie_map::<_, 5, 4>(&g.robot, &q, &qd, &rows).unwrap();
+            let lu = j.determinant();
+            let zero = RabbitMapEval::new(&g.robot, pair, &x, &Vector4::zeros())
+                .unwrap()
+                .det();
+            let forced =
+                RabbitMapEval::new(&g.robot, pair, &x, &Vector4::new(30.0, -20.0, 10.0, 5.0))
+                    .unwrap()
+                    .det();
+            assert!(
+                (lu - zero).abs() < 1e-9 * (1.0 + lu.abs()),
+                "{pair:?}: {lu} vs {zero}"
+            );
+            assert!(
+                (forced - zero).abs() < 1e-9 * (1.0 + zero.abs()),
+                "{pair:?}: {forced} vs {zero}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_solve_inverts_the_map() {
+    let g = gait();
+    let torque = Vector4::new(20.0, -15.0, 8.0, -5.0);
+    let x = pre_impact_state(&g);
+    let ev = RabbitMapEval::new(&g.robot, DEFAULT_PAIR, &x, &torque).unwrap();
+    let dm = [0.1, -0.2, 0.3, 0.05, -0.01, 0.02, 0.03, -0.04];
+    let dz = [0.7, -0.3];
+    let dx = ev.solve(&dm, dz).unwrap();
+    // dΦ dx: the measured rows return themselves, the acceleration rows dz.
+    let jdx = ev.jacobian * dx;
+    let [a, b] = DEFAULT_PAIR;
+    assert!((jdx[a] - dz[0]).abs() < 1e-12 && (jdx[b] - dz[1]).abs() < 1e-12);
+    for (k, c) in [0, 1, 2, 3, 5, 6, 7, 8].into_iter().enumerate() {
+        assert_eq!(dx[c], dm[k]);
+    }
+}
+
+#[test]
+fn along_the_optimised_gait_only_the_stance_hip_with_a_knee_stays_observable() {
+    // The determinant of each pair's map along the stored gait's step (61 phase nodes):
+    // docs/results.md lists the numbers.
+    let g = gait();
+    let m = minima_along_gait(&g.robot, &g.zd, g.zeta_plus);
+    assert_eq!(m.len(), 6);
+    for d in &m {
+        let hip_and_knee = d.pair[0] == 0 && d.pair[1] >= 2;
+        assert_eq!(d.changes_sign, !hip_and_knee, "{d:?}");
+    }
+    let best = best_pair(&g.robot, &g.zd, g.zeta_plus).unwrap();
+    assert_eq!(
+        best.pair, DEFAULT_PAIR,
+        "observer 1's default pair is the best one"
+    );
+    // (δ1, κ1): 4.43 at s = 0.70; (δ1, δ2), the three-link robot's pair, crosses zero near
+    // s = 0.52.
+    assert!(best.min_abs > 4.0 && best.min_abs < 5.0, "{best:?}");
+    assert!((best.at_phase - 0.7).abs() < 0.02, "{best:?}");
+    let hips = m.iter().find(|d| d.pair == [0, 1]).unwrap();
+    assert!(
+        hips.min_abs < 0.2 && (hips.at_phase - 0.52).abs() < 0.05,
+        "{hips:?}"
+    );
+    // The default D_min never scales the correction on the gait.
+    assert!(best.min_abs > RabbitSmoParams::default().d_min);
+}
+
+#[test]
+fn the_registry_builds_every_estimator_and_names_the_three_link_ones_it_generalises() {
+    let g = gait();
+    let x0 = pre_impact_state(&g);
+    let names = registry::names();
+    assert_eq!(names, ["smo", "ekf", "ekf-geometry"]);
+    let three_link: Vec<&str> = biped_core::observer::OBSERVERS
+        .iter()
+        .map(|e| e.name)
+        .collect();
+    for n in &names {
+        assert!(
+            three_link.contains(n),
+            "{n} generalises a three-link estimator"
+        );
+        let obs = build(&g, n, &SensorConfig::default(), 1000.0, &x0);
+        assert_eq!(obs.name(), *n);
+        assert_eq!(obs.initial_estimate(), x0);
+    }
+    let supported: Vec<&str> = three_link
+        .iter()
+        .copied()
+        .filter(|n| registry::supports_rabbit(n))
+        .collect();
+    assert_eq!(supported, ["smo", "ekf", "ekf-geometry"]);
+    assert!(registry::find("high-gain").is_none() && registry::find("step-by-step").is_none());
+}
+
+#[test]
+fn bad_settings_name_the_field() {
+    let mut s = RabbitObserverSettings::default();
+    s.smo.pair = [1, 1];
+    let e = s.validate().unwrap_err();
+    assert_eq!(e.field, "smo.pair");
+    assert!(e.to_string().contains("two different joints"), "{e}");
+    let mut s = RabbitObserverSettings::default();
+    s.smo.lambda_big_m = 10.0;
+    let e = s.validate().unwrap_err();
+    assert_eq!(e.field, "smo.lambda_M");
+    assert!(e.to_string().contains("eq. 22"), "{e}");
+    let mut s = RabbitObserverSettings::default();
+    s.ekf.initial_angle_std = 0.0;
+    assert_eq!(s.validate().unwrap_err().field, "ekf.initial_angle_std");
+    // Unknown keys are refused; omitted ones take the defaults.
+    let parsed: RabbitObserverSettings = toml_like("smo", "lambda_m = 4.0");
+    assert_eq!(parsed.smo.lambda_m, 4.0);
+    assert_eq!(parsed.ekf, EkfParams::default());
+}
+
+/// A settings table with one key set, through serde_json (the crate has no TOML parser; the
+/// scenario's TOML goes through the same derive).
+fn toml_like(table: &str, kv: &str) -> RabbitObserverSettings {
+    let (k, v) = kv.split_once(" = ").unwrap();
+    let json = format!("{{\"{table}\": {{\"{k}\": {v}}}}}");
+    let bad = format!("{{\"{table}\": {{\"no_such_key\": 1}}}}");
+    assert!(serde_json::from_str::<RabbitObserverSettings>(&bad).is_err());
+    serde_json::from_str(&json).unwrap()
+}
+
+/// RABBIT's closed loop: the plant, the controller of the rcontrol branch fed by the estimate of
+/// `name` (or the true state), at 1 kHz.
+fn closed_loop(
+    g: &Gait,
+    name: Option<&str>,
+    sensor: SensorConfig,
+    xh0: &RabbitState,
+) -> ClosedLoop<Rabbit> {
+    let rate = 1000.0;
+    let feedback = match name {
+        None => Feedback::TrueState,
+        Some(n) => Feedback::Observer(build(g, n, &sensor, rate, xh0)),
+    };
+    let controller = RabbitController::new(
+        g.robot.model().clone(),
+        g.vc.clone(),
+        ControllerParams::default(),
+    )
+    .unwrap();
+    ClosedLoop {
+        robot: g.robot.clone(),
+        controller: Box::new(controller),
+        feedback,
+        config: SimConfig {
+            sample_rate: rate,
+            sensor,
+            ..Default::default()
+        },
+    }
+}
+
+#[test]
+fn the_estimate_based_loop_walks_60_steps_on_rabbit() {
+    let g = gait();
+    let x0 = pre_impact_state(&g);
+    let xh0 = with_error(&x0, 0.105, 0.05);
+    let reference =
+        closed_loop(&g, None, SensorConfig::default(), &x0).run_from(&x0, &x0, 60, &mut NoHooks);
+    assert_eq!(reference.steps_completed, 60);
+    let rate_ref = g.robot.stance_leg_rate(&reference.final_state);
+    for (name, sensor) in [
+        ("smo", SensorConfig::default()),
+        ("ekf", SensorConfig::default()),
+        ("ekf", encoders()),
+        ("ekf-geometry", encoders()),
+    ] {
+        let r = closed_loop(&g, Some(name), sensor, &xh0).run_from(&x0, &xh0, 60, &mut NoHooks);
+        assert_eq!(
+            r.outcome,
+            Outcome::Walking,
+            "{name}: {}",
+            r.outcome.describe()
+        );
+        assert_eq!(r.steps_completed, 60, "{name}: {}", r.outcome.describe());
+        let e_psi = r.final_estimate[9] - r.final_state[9];
+        let offset = g.robot.stance_leg_rate(&r.final_state) - rate_ref;
+        // Measured: |e_ψ| 1e-12 (ideal), 5e-5 (encoders); θ̇ offsets 1e-9 and 7e-4 rad/s.
+        assert!(e_psi.abs() < 1e-3, "{name}: e_psi {e_psi:e}");
+        assert!(
+            offset.abs() < 1e-2,
+            "{name}: stance-leg rate {offset:e} rad/s off the true-state cycle"
+        );
+    }
+}
+
+#[test]
+fn observer_1_does_not_walk_on_encoders() {
+    // As on the three-link robot (docs/results.md, "Hardening the paper's observers"): with
+    // velocities differentiated from 4096-count encoders, observer 1's estimate leaves the
+    // gait within the first steps.
+    let g = gait();
+    let x0 = pre_impact_state(&g);
+    let xh0 = with_error(&x0, 0.105, 0.05);
+    let r = closed_loop(&g, Some("smo"), encoders(), &xh0).run_from(&x0, &xh0, 60, &mut NoHooks);
+    assert!(r.steps_completed < 5, "{}", r.outcome.describe());
 }

@@ -70,7 +70,8 @@ pub fn dual_jacobian<const S: usize>(
     x: &SVector<f64, S>,
     g: impl Fn(&SVector<DualSVec64<S>, S>) -> Option<SVector<DualSVec64<S>, S>>,
 ) -> Option<(SVector<f64, S>, SMatrix<f64, S, S>)> {
-    let xd = SVector::<DualSVec64<S>, S>::from_fn(|i, _| DualSVec64::<S>::from_re(x[i]).derivative(i));
+    let xd =
+        SVector::<DualSVec64<S>, S>::from_fn(|i, _| DualSVec64::<S>::from_re(x[i]).derivative(i));
     let y = g(&xd)?;
     let mut jac = SMatrix::<f64, S, S>::zeros();
     for i in 0..S {

@@ -125,7 +125,8 @@ impl RabbitEkf {
         }
         let x = self.x_hat;
         let pd = || fault("inertia matrix not positive definite at the estimate", &x);
-        let (x_next, f) = rk4_with_jacobian::<_, 5, 4, 10>(&self.robot, &x, torque, h).ok_or_else(pd)?;
+        let (x_next, f) =
+            rk4_with_jacobian::<_, 5, 4, 10>(&self.robot, &x, torque, h).ok_or_else(pd)?;
         let q = SVector::<f64, 5>::from_fn(|i, _| x[5 + i]);
         let qn = process_noise::<_, 5, 4, 10>(&self.robot, &q, self.params.force_noise_density, h)
             .ok_or_else(pd)?;
@@ -157,7 +158,10 @@ impl RabbitEkf {
 }
 
 /// The impact map at `x_minus` and its exact Jacobian (dual numbers in the ten directions).
-pub fn impact_with_jacobian(robot: &Rabbit, x_minus: &RabbitState) -> Option<(RabbitState, Matrix10)> {
+pub fn impact_with_jacobian(
+    robot: &Rabbit,
+    x_minus: &RabbitState,
+) -> Option<(RabbitState, Matrix10)> {
     dual_jacobian(x_minus, |xd| robot.model().impact(xd).map(|r| r.x_plus))
 }
 
@@ -191,9 +195,8 @@ impl StateObserver<Rabbit> for RabbitEkf {
         self.predict(torque, dt)?;
         self.measured = true;
         let (ra, rv) = (self.noise.angle, self.noise.velocity);
-        let not_pd = |x: &RabbitState| {
-            fault("innovation covariance H P Hᵀ + R not positive definite", x)
-        };
+        let not_pd =
+            |x: &RabbitState| fault("innovation covariance H P Hᵀ + R not positive definite", x);
         let q = m.q_rel;
         joseph_update(
             &mut self.x_hat,

@@ -18,5 +18,3 @@ pub mod ekf;
 pub mod observability;
 pub mod registry;
 pub mod smo;
-
-

@@ -61,10 +61,16 @@ pub struct RabbitMapEval {
 
 impl RabbitMapEval {
     /// `Φ_ab` and its Jacobian at `x` under the held `torque`; `None` if `D` is singular.
-    pub fn new(robot: &Rabbit, pair: [usize; 2], x: &RabbitState, torque: &Vector4<f64>) -> Option<Self> {
+    pub fn new(
+        robot: &Rabbit,
+        pair: [usize; 2],
+        x: &RabbitState,
+        torque: &Vector4<f64>,
+    ) -> Option<Self> {
         let (flow, jacobian) = flow_with_jacobian::<_, 5, 4, 10>(robot, x, torque)?;
         let [a, b] = pair;
-        let det = jacobian[(a, DPSI)] * jacobian[(b, PSI)] - jacobian[(a, PSI)] * jacobian[(b, DPSI)];
+        let det =
+            jacobian[(a, DPSI)] * jacobian[(b, PSI)] - jacobian[(a, PSI)] * jacobian[(b, DPSI)];
         Some(Self {
             pair,
             flow,
@@ -81,7 +87,9 @@ impl RabbitMapEval {
     /// The Gram determinant `det(Aᵀ A)` of the 4×2 block `A = ∂q̈/∂(ψ̇, ψ)` of all four joint
     /// accelerations: zero exactly where no pair is observable.
     pub fn gram_determinant(&self) -> f64 {
-        let a = SMatrix::<f64, 4, 2>::from_fn(|r, c| self.jacobian[(r, if c == 0 { DPSI } else { PSI })]);
+        let a = SMatrix::<f64, 4, 2>::from_fn(|r, c| {
+            self.jacobian[(r, if c == 0 { DPSI } else { PSI })]
+        });
         (a.transpose() * a).determinant()
     }
 
@@ -144,7 +152,11 @@ pub struct DeterminantMinimum {
 }
 
 /// [`DeterminantMinimum`] of every pair along the step from `ζ⁺`, in [`PAIRS`] order.
-pub fn minima_along_gait(robot: &Rabbit, zd: &ZeroDynamics, zeta_plus: f64) -> Vec<DeterminantMinimum> {
+pub fn minima_along_gait(
+    robot: &Rabbit,
+    zd: &ZeroDynamics,
+    zeta_plus: f64,
+) -> Vec<DeterminantMinimum> {
     PAIRS
         .iter()
         .map(|&pair| {

@@ -71,7 +71,12 @@ impl RabbitSmoParams {
     /// Checks the gains (eq. 22 for the twisting pair) and the pair, naming the field
     /// (`smo.` followed by its key).
     pub fn validate(&self) -> Result<(), GainError> {
-        twisting_pair("smo.lambda_m", self.lambda_m, "smo.lambda_M", self.lambda_big_m)?;
+        twisting_pair(
+            "smo.lambda_m",
+            self.lambda_m,
+            "smo.lambda_M",
+            self.lambda_big_m,
+        )?;
         positive("smo.lambda_rate", self.lambda_rate)?;
         positive("smo.lambda_angle", self.lambda_angle)?;
         positive("smo.d_min", self.d_min)?;
@@ -102,7 +107,11 @@ pub struct RabbitSmo {
 
 impl RabbitSmo {
     /// A new observer with initial estimate `x_hat0` (just before an impact, as the paper's).
-    pub fn new(robot: Rabbit, params: RabbitSmoParams, x_hat0: RabbitState) -> Result<Self, GainError> {
+    pub fn new(
+        robot: Rabbit,
+        params: RabbitSmoParams,
+        x_hat0: RabbitState,
+    ) -> Result<Self, GainError> {
         params.validate()?;
         Ok(Self {
             robot,
@@ -182,7 +191,10 @@ impl StateObserver<Rabbit> for RabbitSmo {
             pred
         } else {
             let dx = ev.solve(&dx_measured, dz_acc).ok_or_else(|| {
-                fault_at("observability Jacobian singular with a non-zero correction", &pred)
+                fault_at(
+                    "observability Jacobian singular with a non-zero correction",
+                    &pred,
+                )
             })?;
             pred + dx * c
         };

@@ -518,7 +518,10 @@ impl ZeroDynamics {
                 let s = k as f64 / n as f64;
                 let (inertia, _) = self.constraints.zero_dynamics_terms(s);
                 let sigma = self.sigma_at(zeta_plus, k);
-                (s, self.constraints.state_on_zero_dynamics(s, sigma / inertia))
+                (
+                    s,
+                    self.constraints.state_on_zero_dynamics(s, sigma / inertia),
+                )
             })
             .collect()
     }
