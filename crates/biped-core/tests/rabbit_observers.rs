@@ -670,3 +670,49 @@ fn observer_1_does_not_walk_on_encoders() {
     let r = closed_loop(&g, Some("smo"), encoders(), &xh0).run_from(&x0, &xh0, 60, &mut NoHooks);
     assert!(r.steps_completed < 5, "{}", r.outcome.describe());
 }
+
+#[test]
+fn the_double_support_psi_is_the_true_psi_at_every_impact_to_the_encoder_resolution() {
+    use biped_core::observer::rabbit::geometry::{double_support_psi, psi_gradient};
+    use biped_core::simulate::Recorder;
+    let g = gait();
+    let x0 = pre_impact_state(&g);
+    let mut rec = Recorder::new(usize::MAX);
+    let r = closed_loop(&g, None, SensorConfig::default(), &x0).run_from(&x0, &x0, 10, &mut rec);
+    assert_eq!(r.steps_completed, 10);
+    let counts = 4096;
+    let mut sensor = Sensor::new(
+        SensorConfig {
+            encoder_counts: Some(counts),
+            ..Default::default()
+        },
+        g.robot.gear_ratio(),
+    );
+    let resolution = std::f64::consts::TAU / (counts as f64 * g.robot.gear_ratio());
+    assert_eq!(rec.steps.len(), 10);
+    for s in &rec.steps {
+        let x = s.x_minus;
+        // Exact joints: the true ψ to rounding (the foot is on the ground at the impact).
+        let exact = double_support_psi(g.robot.model(), &g.robot.joint_angles(&x)).unwrap();
+        assert!((exact - x[9]).abs() < 1e-9, "step {}: {exact} vs {}", s.index, x[9]);
+        // From the encoders: within |∂ψ/∂y|₁ times half a count.
+        let m = sensor.measure(s.t_impact, &g.robot, &x, false);
+        let y = m.q_rel();
+        let psi = double_support_psi(g.robot.model(), &y).unwrap();
+        let bound = psi_gradient(g.robot.model(), &y).abs().sum() * resolution / 2.0;
+        assert!((psi - x[9]).abs() <= bound * 1.01 + 1e-9, "step {}: {:e} > {bound:e}", s.index, (psi - x[9]).abs());
+    }
+    // The gradient against central differences.
+    let y = g.robot.joint_angles(&x0);
+    let gr = psi_gradient(g.robot.model(), &y);
+    for i in 0..4 {
+        let h = 1e-6;
+        let (mut yp, mut ym) = (y, y);
+        yp[i] += h;
+        ym[i] -= h;
+        let fd = (double_support_psi(g.robot.model(), &yp).unwrap()
+            - double_support_psi(g.robot.model(), &ym).unwrap())
+            / (2.0 * h);
+        assert!((fd - gr[i]).abs() < 1e-7, "{i}: {fd} vs {}", gr[i]);
+    }
+}

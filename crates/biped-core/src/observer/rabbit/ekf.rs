@@ -12,7 +12,7 @@
 //! * **Update** with the four joint angles (innovations modulo 2π), and the four joint rates
 //!   as a second, sequential update when the filter asks for them
 //!   ([`crate::observer::ekf::EkfParams::velocities`]; the two updates equal one joint update
-//!   since `R` is diagonal); Joseph form ([`crate::observer::ekf::joseph_update`], shared).
+//!   since `R` is diagonal); Joseph form (`observer::ekf::joseph_update`, shared).
 //! * **Impact**: prediction to the sensed contact, then `x̂⁺ = Δ(x̂⁻)`, `P⁺ = J_Δ P J_Δᵀ`
 //!   with `J_Δ` exact by dual numbers through [`crate::robots::rabbit::RabbitModel::impact`],
 //!   widened for a contact sensed up to a sample late

@@ -1,5 +1,5 @@
 //! RABBIT's estimators (issue 16 item 4): the torso's absolute angle `ψ` and rate `ψ̇` from the
-//! four joint encoders, behind [`super::StateObserver`]`<`[`Rabbit`]`>`.
+//! four joint encoders, behind [`super::StateObserver`]`<`[`crate::robots::rabbit::Rabbit`]`>`.
 //!
 //! * [`observability`]: observer 1's map generalised to four joints and its determinant along
 //!   the optimised gait;
@@ -7,6 +7,8 @@
 //! * [`ekf`]: the extended Kalman filter on RABBIT's hybrid model (exact Jacobians of the RK4
 //!   step and of the impact map by dual numbers), joint angles as measurements, and its
 //!   variant with the double-support geometry as a pseudo-measurement at each contact;
+//! * [`geometry`]: `ψ` from the joint angles when both feet are on flat ground (the relation
+//!   `ekf-geometry` uses at each contact, in closed form);
 //! * [`registry`]: RABBIT's estimators by name.
 //!
 //! What is shared with the three-link robot's estimators is reused, not copied: the general
@@ -15,6 +17,7 @@
 //! gain and the implicit sign of [`super::common`].
 
 pub mod ekf;
+pub mod geometry;
 pub mod observability;
 pub mod registry;
 pub mod smo;
