@@ -234,6 +234,10 @@ fn observer_1_converges_before_the_first_impact_from_the_papers_errors() {
             let t = run
                 .converged_at(1e-3, 1e-2)
                 .unwrap_or_else(|| panic!("{rate} Hz from ({dp}, {dd}): no convergence"));
+            println!(
+                "smo, ideal, {rate} Hz, from ({dp}, {dd}): converged at {t:.4} s of {:.4} s",
+                run.duration()
+            );
             // Measured: 0.29-0.36 s of a 0.633 s step.
             assert!(
                 t < 0.8 * run.duration(),
@@ -288,6 +292,11 @@ fn the_ekfs_converge_before_the_first_impact_on_ideal_sensors_and_on_encoders() 
                 let t = run
                     .converged_at(1e-3, 1e-2)
                     .unwrap_or_else(|| panic!("{name} {label} from ({dp}, {dd}): no convergence"));
+                let (ep, ed) = run.worst_after(0.5 * run.duration());
+                println!(
+                    "{name}, {label}, 1000 Hz, from ({dp}, {dd}): converged at {t:.4} s of {:.4} s; worst over the second half {ep:.1e} rad, {ed:.1e} rad/s",
+                    run.duration()
+                );
                 // Measured: 0.011-0.024 s on ideal sensors, 0.095-0.263 s on encoders (the
                 // step lasts 0.634 s).
                 assert!(
@@ -650,6 +659,10 @@ fn the_estimate_based_loop_walks_60_steps_on_rabbit() {
         assert_eq!(r.steps_completed, 60, "{name}: {}", r.outcome.describe());
         let e_psi = r.final_estimate[9] - r.final_state[9];
         let offset = g.robot.stance_leg_rate(&r.final_state) - rate_ref;
+        println!(
+            "{name}, {:?} counts: {} steps, final e_psi {e_psi:.1e} rad, stance-leg rate {offset:.1e} rad/s off the true-state loop",
+            sensor.encoder_counts, r.steps_completed
+        );
         // Measured: |e_ψ| 1e-12 (ideal), 5e-5 (encoders); θ̇ offsets 1e-9 and 7e-4 rad/s.
         assert!(e_psi.abs() < 1e-3, "{name}: e_psi {e_psi:e}");
         assert!(
@@ -694,13 +707,23 @@ fn the_double_support_psi_is_the_true_psi_at_every_impact_to_the_encoder_resolut
         let x = s.x_minus;
         // Exact joints: the true ψ to rounding (the foot is on the ground at the impact).
         let exact = double_support_psi(g.robot.model(), &g.robot.joint_angles(&x)).unwrap();
-        assert!((exact - x[9]).abs() < 1e-9, "step {}: {exact} vs {}", s.index, x[9]);
+        assert!(
+            (exact - x[9]).abs() < 1e-9,
+            "step {}: {exact} vs {}",
+            s.index,
+            x[9]
+        );
         // From the encoders: within |∂ψ/∂y|₁ times half a count.
         let m = sensor.measure(s.t_impact, &g.robot, &x, false);
         let y = m.q_rel();
         let psi = double_support_psi(g.robot.model(), &y).unwrap();
         let bound = psi_gradient(g.robot.model(), &y).abs().sum() * resolution / 2.0;
-        assert!((psi - x[9]).abs() <= bound * 1.01 + 1e-9, "step {}: {:e} > {bound:e}", s.index, (psi - x[9]).abs());
+        assert!(
+            (psi - x[9]).abs() <= bound * 1.01 + 1e-9,
+            "step {}: {:e} > {bound:e}",
+            s.index,
+            (psi - x[9]).abs()
+        );
     }
     // The gradient against central differences.
     let y = g.robot.joint_angles(&x0);
