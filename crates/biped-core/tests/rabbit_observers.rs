@@ -286,7 +286,7 @@ fn the_ekfs_converge_before_the_first_impact_on_ideal_sensors_and_on_encoders() 
             for &(dp, dd) in &STARTS {
                 let xh0 = with_error(&x0, dp, dd);
                 let mut obs = build(&g, name, &sensor, 1000.0, &xh0);
-                assert!(!obs.uses_velocities(), "the EKF reads the angles only");
+                assert!(!obs.uses_velocities(), "{name} reads the angles only");
                 let run = run_step(&g, obs.as_mut(), sensor, 1000.0, &xh0, &mut |_| {});
                 assert!(run.landed);
                 let t = run
@@ -311,6 +311,84 @@ fn the_ekfs_converge_before_the_first_impact_on_ideal_sensors_and_on_encoders() 
             }
         }
     }
+}
+
+#[test]
+fn the_high_gain_observer_converges_before_the_first_impact_and_trades_noise_for_speed() {
+    use biped_core::observer::rabbit::high_gain::{RabbitHighGain, RabbitHighGainParams};
+    let g = gait();
+    let x0 = pre_impact_state(&g);
+    let h = 1e-3;
+    // θ = 35 and 70 (the default) rad/s: faster convergence, more noise.
+    let mut times = Vec::new();
+    let mut noise = Vec::new();
+    for theta in [35.0, 70.0] {
+        let params = RabbitHighGainParams {
+            theta,
+            ..Default::default()
+        };
+        let mut slowest = 0.0f64;
+        for (label, sensor) in [
+            ("ideal", SensorConfig::default()),
+            ("4096 counts + 1e-5 rad", encoders()),
+        ] {
+            let mut worst = (0.0f64, 0.0f64);
+            for &(dp, dd) in &STARTS {
+                let xh0 = with_error(&x0, dp, dd);
+                let mut obs = RabbitHighGain::new(g.robot.clone(), params, xh0, h).unwrap();
+                let run = run_step(&g, &mut obs, sensor, 1000.0, &xh0, &mut |_| {});
+                assert!(run.landed);
+                let t = run.converged_at(1e-3, 1e-2);
+                let (ep, ed) = run.worst_after(0.5 * run.duration());
+                println!(
+                    "high-gain theta {theta}, {label}, 1000 Hz, from ({dp}, {dd}): converged at {t:?} s of {:.4} s; worst over the second half {ep:.1e} rad, {ed:.1e} rad/s",
+                    run.duration()
+                );
+                if label == "ideal" {
+                    // Converged before the impact at every θ; at the default within half
+                    // the step (measured: 0.156-0.200 s of 0.634 s, residual 6e-7 rad).
+                    let t = t.unwrap_or_else(|| panic!("theta {theta} from ({dp}, {dd})"));
+                    if theta == 70.0 {
+                        assert!(t < 0.5 * run.duration(), "theta {theta}: {t}");
+                        assert!(ep < 1e-5 && ed < 1e-4, "theta {theta}: {ep:e} {ed:e}");
+                    }
+                    slowest = slowest.max(t);
+                } else {
+                    worst = (worst.0.max(ep), worst.1.max(ed));
+                    if (dp, dd) == STARTS[0] {
+                        // The noise's share: e_ψ̇ over the step's last fifth, from the paper's
+                        // error (the transient is over by then).
+                        noise.push(run.worst_after(0.8 * run.duration()).1);
+                    }
+                }
+            }
+            if label != "ideal" {
+                // Measured at θ = 70: 2.9e-3 rad, 4.2e-2 rad/s.
+                assert!(worst.0 < 2e-2 && worst.1 < 0.5, "theta {theta}: {worst:?}");
+            }
+        }
+        times.push(slowest);
+    }
+    assert!(times[0] > times[1], "convergence times {times:?}");
+    assert!(noise[0] < noise[1], "errors on encoders {noise:?}");
+    // At θ = 140 the transient's peaking ends the estimate even on ideal sensors: from the
+    // paper's error it has not converged at the impact (e_ψ 0.099 rad, e_ψ̇ 2.7 rad/s over the
+    // step's second half), as the three-link robot's observer at θ = 300.
+    let params = RabbitHighGainParams {
+        theta: 140.0,
+        ..Default::default()
+    };
+    let xh0 = with_error(&x0, 0.105, 0.05);
+    let mut obs = RabbitHighGain::new(g.robot.clone(), params, xh0, h).unwrap();
+    let run = run_step(
+        &g,
+        &mut obs,
+        SensorConfig::default(),
+        1000.0,
+        &xh0,
+        &mut |_| {},
+    );
+    assert!(run.converged_at(1e-3, 1e-2).is_none());
 }
 
 /// The covariance's asymmetry and its smallest eigenvalue.
@@ -549,7 +627,7 @@ fn the_registry_builds_every_estimator_and_names_the_three_link_ones_it_generali
     let g = gait();
     let x0 = pre_impact_state(&g);
     let names = registry::names();
-    assert_eq!(names, ["smo", "ekf", "ekf-geometry"]);
+    assert_eq!(names, ["smo", "high-gain", "ekf", "ekf-geometry"]);
     let three_link: Vec<&str> = biped_core::observer::OBSERVERS
         .iter()
         .map(|e| e.name)
@@ -568,8 +646,8 @@ fn the_registry_builds_every_estimator_and_names_the_three_link_ones_it_generali
         .copied()
         .filter(|n| registry::supports_rabbit(n))
         .collect();
-    assert_eq!(supported, ["smo", "ekf", "ekf-geometry"]);
-    assert!(registry::find("high-gain").is_none() && registry::find("step-by-step").is_none());
+    assert_eq!(supported, ["smo", "high-gain", "ekf", "ekf-geometry"]);
+    assert!(registry::find("smo-adaptive").is_none() && registry::find("step-by-step").is_none());
 }
 
 #[test]
@@ -587,6 +665,15 @@ fn bad_settings_name_the_field() {
     let mut s = RabbitObserverSettings::default();
     s.ekf.initial_angle_std = 0.0;
     assert_eq!(s.validate().unwrap_err().field, "ekf.initial_angle_std");
+    let mut s = RabbitObserverSettings::default();
+    s.high_gain.theta = -1.0;
+    assert_eq!(s.validate().unwrap_err().field, "high_gain.theta");
+    let hg = biped_core::observer::rabbit::high_gain::RabbitHighGainParams {
+        theta: 3000.0,
+        ..Default::default()
+    };
+    let e = hg.validate_at(1e-3).unwrap_err();
+    assert!(e.to_string().contains("theta h = 3.000 must be < 2"), "{e}");
     // Unknown keys are refused; omitted ones take the defaults.
     let parsed: RabbitObserverSettings = toml_like("smo", "lambda_m = 4.0");
     assert_eq!(parsed.smo.lambda_m, 4.0);
@@ -648,6 +735,8 @@ fn the_estimate_based_loop_walks_60_steps_on_rabbit() {
         ("ekf", SensorConfig::default()),
         ("ekf", encoders()),
         ("ekf-geometry", encoders()),
+        ("high-gain", SensorConfig::default()),
+        ("high-gain", encoders()),
     ] {
         let r = closed_loop(&g, Some(name), sensor, &xh0).run_from(&x0, &xh0, 60, &mut NoHooks);
         assert_eq!(

@@ -4,6 +4,7 @@
 //! * [`observability`]: observer 1's map generalised to four joints and its determinant along
 //!   the optimised gait;
 //! * [`smo`]: the paper's first observer (twisting, eqs. 16-27) on RABBIT;
+//! * [`high_gain`]: the high-gain observer from the angles only, on the same map;
 //! * [`ekf`]: the extended Kalman filter on RABBIT's hybrid model (exact Jacobians of the RK4
 //!   step and of the impact map by dual numbers), joint angles as measurements, and its
 //!   variant with the double-support geometry as a pseudo-measurement at each contact;
@@ -18,6 +19,7 @@
 
 pub mod ekf;
 pub mod geometry;
+pub mod high_gain;
 pub mod observability;
 pub mod registry;
 pub mod smo;

@@ -8,6 +8,7 @@
 //! sensor and the loop's sample rate and ground tolerance (the run's `[simulation]` settings).
 
 use super::ekf::RabbitEkf;
+use super::high_gain::{RabbitHighGain, RabbitHighGainParams};
 use super::smo::{RabbitSmo, RabbitSmoParams};
 use crate::observer::ekf::{EkfParams, MeasurementNoise};
 use crate::observer::registry::Measures;
@@ -17,12 +18,15 @@ use crate::simulate::SensorConfig;
 use serde::{Deserialize, Serialize};
 
 /// The settings of RABBIT's estimators, one table each (a RABBIT scenario's `[observer]`
-/// section: `[observer.smo]`, `[observer.ekf]`). Any key may be omitted.
+/// section: `[observer.smo]`, `[observer.high_gain]`, `[observer.ekf]`). Any key may be
+/// omitted.
 #[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RabbitObserverSettings {
     /// Observer 1's gains.
     pub smo: RabbitSmoParams,
+    /// The high-gain observer's settings.
+    pub high_gain: RabbitHighGainParams,
     /// The EKF's settings (the three-link filter's keys, the same meaning).
     pub ekf: EkfParams,
 }
@@ -31,6 +35,7 @@ impl RabbitObserverSettings {
     /// Checks every estimator's settings, naming the field.
     pub fn validate(&self) -> Result<(), GainError> {
         self.smo.validate()?;
+        self.high_gain.validate()?;
         self.ekf.validate()
     }
 }
@@ -108,6 +113,24 @@ pub static SMO: RabbitObserverEntry = RabbitObserverEntry {
     },
 };
 
+/// The high-gain observer on RABBIT, from the angles only.
+pub static HIGH_GAIN: RabbitObserverEntry = RabbitObserverEntry {
+    name: "high-gain",
+    label: "high-gain observer",
+    description: "the Gauthier-Hammouri-Othman high-gain observer from the joint angles only, \
+                  indices {3, 3, 2, 2} (the stance hip and knee of index 3)",
+    measures: Measures::JointAngles,
+    section: "observer.high_gain",
+    build: |cx, x0| {
+        Ok(Box::new(RabbitHighGain::new(
+            cx.robot.clone(),
+            cx.settings.high_gain,
+            *x0,
+            1.0 / cx.sample_rate,
+        )?))
+    },
+};
+
 /// The EKF on RABBIT.
 pub static EKF: RabbitObserverEntry = RabbitObserverEntry {
     name: "ekf",
@@ -144,7 +167,7 @@ pub static EKF_GEOMETRY: RabbitObserverEntry = RabbitObserverEntry {
 };
 
 /// Every RABBIT estimator, in the order reports list them.
-pub static RABBIT_OBSERVERS: &[&RabbitObserverEntry] = &[&SMO, &EKF, &EKF_GEOMETRY];
+pub static RABBIT_OBSERVERS: &[&RabbitObserverEntry] = &[&SMO, &HIGH_GAIN, &EKF, &EKF_GEOMETRY];
 
 /// The RABBIT estimator registered as `name`.
 pub fn find(name: &str) -> Option<&'static RabbitObserverEntry> {
