@@ -150,11 +150,7 @@ fn main() {
     let vc = sc.virtual_constraints().unwrap().unwrap();
     let zd = vc.zero_dynamics(sc.gait.as_ref().unwrap().nodes).unwrap();
     let orbit = zd.orbit().unwrap();
-    let x0 = zd
-        .step_states(orbit.slope * orbit.zeta_minus)
-        .last()
-        .unwrap()
-        .1;
+    let x0 = zd.pre_impact_state(&orbit);
     let mut xh0 = x0;
     xh0[9] += 0.105;
     xh0[4] += 0.05;

@@ -18,7 +18,7 @@ use biped_core::observer::generic::{rk4_step, rk4_with_jacobian, swing_flow};
 use biped_core::observer::lie::lie_map;
 use biped_core::observer::rabbit::ekf::{RabbitEkf, impact_with_jacobian};
 use biped_core::observer::rabbit::observability::{
-    PAIRS, RabbitMapEval, best_pair, minima_along_gait,
+    self, PAIRS, RabbitMapEval, best_pair, minima_along_gait,
 };
 use biped_core::observer::rabbit::registry::{
     self, RabbitEstimatorContext, RabbitObserverSettings,
@@ -161,8 +161,8 @@ fn run_step<O: StateObserver<Rabbit> + ?Sized>(
 }
 
 fn pre_impact_state(g: &Gait) -> RabbitState {
-    let states = g.zd.step_states(g.zeta_plus);
-    states.last().unwrap().1
+    let orbit = g.zd.orbit().unwrap();
+    g.zd.pre_impact_state(&orbit)
 }
 
 fn with_error(x: &RabbitState, dpsi: f64, ddpsi: f64) -> RabbitState {
@@ -431,12 +431,11 @@ fn the_ekf_covariance_stays_symmetric_positive_definite_through_steps_and_impact
 
 /// States along the gait and off it (both signs of every rate).
 fn test_states(g: &Gait) -> Vec<RabbitState> {
-    let mut v: Vec<RabbitState> =
-        g.zd.step_states(g.zeta_plus)
-            .into_iter()
-            .step_by(10)
-            .map(|(_, x)| x)
-            .collect();
+    let mut v: Vec<RabbitState> = observability::gait_states(&g.zd, g.zeta_plus)
+        .into_iter()
+        .step_by(10)
+        .map(|(_, x)| x)
+        .collect();
     let base = pre_impact_state(g);
     for k in 0..4 {
         let t = k as f64 * 0.7;
@@ -538,7 +537,7 @@ fn the_general_flow_is_the_three_link_robots_own() {
 fn the_observability_determinant_is_the_general_lie_maps_and_ignores_the_torque() {
     let g = gait();
     for x in test_states(&g) {
-        let (q, qd) = biped_core::observer::rabbit::observability::split(&x);
+        let (q, qd) = observability::split(&x);
         for pair in PAIRS {
             let [a, b] = pair;
             // Φ_ab = [q̇_0..3, q̈_a, q_0..3, q̈_b]: rows (joint, order) of the general map.

@@ -127,11 +127,20 @@ pub fn determinant_along_gait(
     zeta_plus: f64,
     pair: [usize; 2],
 ) -> Vec<(f64, f64)> {
-    zd.step_states(zeta_plus)
+    gait_states(zd, zeta_plus)
         .into_iter()
         .filter_map(|(s, x)| {
             RabbitMapEval::new(robot, pair, &x, &Vector4::zeros()).map(|m| (s, m.det()))
         })
+        .collect()
+}
+
+/// The states of the step from `ζ⁺` at the zero dynamics' phase nodes, `(s_k, x_k)` with `x_k`
+/// on `Z` ([`ZeroDynamics::state_at_node`]).
+pub fn gait_states(zd: &ZeroDynamics, zeta_plus: f64) -> Vec<(f64, RabbitState)> {
+    let n = zd.intervals();
+    (0..=n)
+        .map(|k| (k as f64 / n as f64, zd.state_at_node(zeta_plus, k)))
         .collect()
 }
 

@@ -544,28 +544,6 @@ impl ZeroDynamics {
             .sum()
     }
 
-    /// The states of a step from `ζ⁺` at the phase nodes `s_k = k / n`: `(s_k, x_k)` with `x_k`
-    /// on `Z` and `θ̇ = σ / I` (what an analysis along the gait evaluates, e.g. the
-    /// observability determinant of `observer::rabbit::observability`). Empty if the step does
-    /// not complete.
-    pub fn step_states(&self, zeta_plus: f64) -> Vec<(f64, RabbitState)> {
-        if zeta_plus <= self.v_max() {
-            return Vec::new();
-        }
-        let n = self.v.len() - 1;
-        (0..=n)
-            .map(|k| {
-                let s = k as f64 / n as f64;
-                let (inertia, _) = self.constraints.zero_dynamics_terms(s);
-                let sigma = self.sigma_at(zeta_plus, k);
-                (
-                    s,
-                    self.constraints.state_on_zero_dynamics(s, sigma / inertia),
-                )
-            })
-            .collect()
-    }
-
     /// The periodic orbit: the fixed point of [`Self::step`], if it exists (`δ² < 1`, `ζ⁻* > 0`,
     /// the step completes).
     pub fn orbit(&self) -> Option<ZeroDynamicsOrbit> {
