@@ -3,6 +3,8 @@
 //! Nothing here is typed in: every number comes from a run of `biped-core`. The figures and the
 //! report only read a [`Computed`]; neither computes anything of its own.
 
+pub mod rabbit;
+
 use crate::paper;
 use anyhow::{Result, anyhow};
 use biped_core::analysis::basin::{self, BasinGrid, BasinPoint};

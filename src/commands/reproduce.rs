@@ -4,6 +4,7 @@
 
 use crate::cli::ReproduceArgs;
 use crate::computed::{self, Computed};
+use crate::figures::rabbit::RABBIT_FIGURES;
 use crate::figures::{self, FIGURES};
 use crate::output::write_json;
 use crate::report;
@@ -17,7 +18,7 @@ pub fn run(a: &ReproduceArgs) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let settings = computed::Settings::new(a.quick);
     // Figures, the animation and the frame strip count as units too.
-    let units = settings.work_units() + FIGURES.len() as u64 + 2;
+    let units = settings.work_units() + (FIGURES.len() + RABBIT_FIGURES.len()) as u64 + 2;
     let bar = crate::output::progress_bar(
         units,
         "{spinner} {msg:<22} [{bar:40}] {pos}/{len} {elapsed}",
@@ -27,7 +28,12 @@ pub fn run(a: &ReproduceArgs) -> Result<()> {
         bar.enable_steady_tick(std::time::Duration::from_millis(200));
     }
     bar.set_message("simulating");
-    let d = computed::compute(settings, &bar)?;
+    // RABBIT's section (issue 16) beside the paper's: independent, so in parallel.
+    let (d, r) = rayon::join(
+        || computed::compute(settings, &bar),
+        || computed::rabbit::compute(a.quick),
+    );
+    let (d, r) = (d?, r.context("RABBIT's section")?);
     bar.set_message("drawing figures");
     let done: Vec<Result<()>> = FIGURES
         .par_iter()
@@ -36,6 +42,11 @@ pub fn run(a: &ReproduceArgs) -> Result<()> {
             bar.inc(1);
             r
         })
+        .chain(RABBIT_FIGURES.par_iter().map(|f| {
+            let r = (f.render)(&r, dir).with_context(|| format!("figure {}", f.doc.id));
+            bar.inc(1);
+            r
+        }))
         .chain(
             [
                 figures::animation as fn(&Computed, &std::path::Path) -> Result<()>,
@@ -57,7 +68,8 @@ pub fn run(a: &ReproduceArgs) -> Result<()> {
     write_json(&dir.join("claims.json"), &claims)?;
     write_json(&dir.join("summary.json"), &report::summary(&d, &claims))?;
     let docs: Vec<_> = FIGURES.iter().map(|f| &f.doc).collect();
-    report::write(&d, dir, &claims, &docs)?;
+    let rabbit_docs: Vec<_> = RABBIT_FIGURES.iter().map(|f| &f.doc).collect();
+    report::write(&d, dir, &claims, &docs, (&r, &rabbit_docs))?;
     bar.finish_and_clear();
     let held = claims.iter().filter(|c| c.holds).count();
     crate::outln!(

@@ -7,6 +7,7 @@
 mod benchmark;
 mod observability;
 mod phase;
+pub mod rabbit;
 mod robot;
 mod sampling;
 mod stability;

@@ -4,6 +4,7 @@
 
 pub mod claims;
 mod markdown;
+mod rabbit;
 
 use crate::computed::{Computed, Run};
 use crate::output::write_atomic;
@@ -286,7 +287,13 @@ pre{background:#f5f5f5;padding:.6em;overflow-x:auto}code{background:#f3f3f3;padd
 
 /// Writes `report.html` and `REPORT.md` into `dir`: the claims, then each of `figures` (whose
 /// files must be there already) beside its caption, then the animation.
-pub fn write(d: &Computed, dir: &Path, claims: &[Claim], figures: &[&FigureDoc]) -> Result<()> {
+pub fn write(
+    d: &Computed,
+    dir: &Path,
+    claims: &[Claim],
+    figures: &[&FigureDoc],
+    rabbit: (&crate::computed::rabbit::RabbitComputed, &[&FigureDoc]),
+) -> Result<()> {
     let held = claims.iter().filter(|c| c.holds).count();
     let mode = if d.settings.quick {
         "with --quick: coarse grids for λ and the basin"
@@ -310,7 +317,7 @@ pub fn write(d: &Computed, dir: &Path, claims: &[Claim], figures: &[&FigureDoc])
         esc(CITATION),
         markdown::inline(&intro)
     ));
-    h.push_str("<ul><li><a href=\"#claims\">Claims</a></li><li><a href=\"#figures\">Figures</a></li><li><a href=\"#animation\">Animation</a></li><li><a href=\"#errata\">Paper errata</a></li></ul>\n");
+    h.push_str("<ul><li><a href=\"#claims\">Claims</a></li><li><a href=\"#figures\">Figures</a></li><li><a href=\"#animation\">Animation</a></li><li><a href=\"#rabbit\">RABBIT</a></li><li><a href=\"#errata\">Paper errata</a></li></ul>\n");
     h.push_str("<h2 id=\"claims\">Claims</h2>\n<table>\n<tr><th>claim</th><th>paper</th><th>ours (this run)</th><th>holds</th><th>criterion</th><th>explanation</th></tr>\n");
     for c in claims {
         h.push_str(&format!(
@@ -326,27 +333,7 @@ pub fn write(d: &Computed, dir: &Path, claims: &[Claim], figures: &[&FigureDoc])
     }
     h.push_str("</table>\n<h2 id=\"figures\">Figures</h2>\n");
     for f in figures {
-        let png = read(dir, &format!("{}.png", f.id))?;
-        h.push_str(&format!(
-            "<div class=\"fig\" id=\"{id}\">\n<img alt=\"{id}\" src=\"data:image/png;base64,{}\">\n<div class=\"text\">\n<h3>{} <small>({id})</small></h3>\n",
-            base64(&png),
-            esc(f.label),
-            id = f.id
-        ));
-        match f.caption {
-            Some(c) => h.push_str(&format!(
-                "<p>Paper's caption:</p><blockquote>{}. {}</blockquote>\n",
-                esc(f.label),
-                esc(c)
-            )),
-            None => h.push_str("<p><i>Not in the paper (an extension).</i></p>\n"),
-        }
-        h.push_str(&format!("<p>{}</p>\n", markdown::inline(f.reading)));
-        h.push_str(&format!(
-            "<p>Files: <a href=\"{id}.svg\">{id}.svg</a>, <a href=\"{id}.png\">{id}.png</a>, {}</p>\n</div>\n</div>\n",
-            csv_links(f, true),
-            id = f.id
-        ));
+        h.push_str(&figure_html(dir, f)?);
     }
     let anim = read(dir, "walk_animation.svg")?;
     let strip = read(dir, "walk_frames.png")?;
@@ -356,6 +343,7 @@ pub fn write(d: &Computed, dir: &Path, claims: &[Claim], figures: &[&FigureDoc])
         base64(&anim),
         base64(&strip)
     ));
+    h.push_str(&rabbit::html(dir, rabbit.0, rabbit.1)?);
     h.push_str("<h2 id=\"errata\">Paper errata</h2>\n<p>From <code>docs/paper-errata.md</code> (compiled into the binary).</p>\n");
     h.push_str(&markdown::to_html(ERRATA, 2));
     h.push_str("</body>\n</html>\n");
@@ -379,23 +367,57 @@ pub fn write(d: &Computed, dir: &Path, claims: &[Claim], figures: &[&FigureDoc])
     }
     m.push_str("\n## Figures\n\n");
     for f in figures {
-        m.push_str(&format!("### {} ({})\n\n", f.label, f.id));
-        match f.caption {
-            Some(c) => m.push_str(&format!("Paper's caption:\n\n> {}. {}\n\n", f.label, c)),
-            None => m.push_str("*Not in the paper (an extension).*\n\n"),
-        }
-        m.push_str(&format!("{}\n\n", f.reading));
-        m.push_str(&format!(
-            "![{id}]({id}.png)\n\nFiles: [{id}.svg]({id}.svg), {}\n\n",
-            csv_links(f, false),
-            id = f.id
-        ));
+        m.push_str(&figure_md(f));
     }
     m.push_str(&format!("## Animation: {}'s first three steps\n\nTrue robot solid, estimated robot dashed: [walk_animation.svg](walk_animation.svg) (animated SVG; open it in a browser), data in [walk_animation.csv](walk_animation.csv).\n\n![frames](walk_frames.png)\n\n", d.walk_sbs.label()));
+    m.push_str(&rabbit::md(rabbit.0, rabbit.1));
     m.push_str("## Paper errata\n\nFrom `docs/paper-errata.md`:\n\n");
     m.push_str(&markdown::demote(ERRATA, 2));
     write_atomic(&dir.join("REPORT.md"), m.as_bytes())?;
     Ok(())
+}
+
+/// A figure's block in `report.html`: the PNG embedded, the paper's caption or "an extension",
+/// the reading, the files.
+fn figure_html(dir: &Path, f: &FigureDoc) -> Result<String> {
+    let png = read(dir, &format!("{}.png", f.id))?;
+    let mut h = format!(
+        "<div class=\"fig\" id=\"{id}\">\n<img alt=\"{id}\" src=\"data:image/png;base64,{}\">\n<div class=\"text\">\n<h3>{} <small>({id})</small></h3>\n",
+        base64(&png),
+        esc(f.label),
+        id = f.id
+    );
+    match f.caption {
+        Some(c) => h.push_str(&format!(
+            "<p>Paper's caption:</p><blockquote>{}. {}</blockquote>\n",
+            esc(f.label),
+            esc(c)
+        )),
+        None => h.push_str("<p><i>Not in the paper (an extension).</i></p>\n"),
+    }
+    h.push_str(&format!("<p>{}</p>\n", markdown::inline(f.reading)));
+    h.push_str(&format!(
+        "<p>Files: <a href=\"{id}.svg\">{id}.svg</a>, <a href=\"{id}.png\">{id}.png</a>, {}</p>\n</div>\n</div>\n",
+        csv_links(f, true),
+        id = f.id
+    ));
+    Ok(h)
+}
+
+/// The same block in `REPORT.md`.
+fn figure_md(f: &FigureDoc) -> String {
+    let mut m = format!("### {} ({})\n\n", f.label, f.id);
+    match f.caption {
+        Some(c) => m.push_str(&format!("Paper's caption:\n\n> {}. {}\n\n", f.label, c)),
+        None => m.push_str("*Not in the paper (an extension).*\n\n"),
+    }
+    m.push_str(&format!("{}\n\n", f.reading));
+    m.push_str(&format!(
+        "![{id}]({id}.png)\n\nFiles: [{id}.svg]({id}.svg), {}\n\n",
+        csv_links(f, false),
+        id = f.id
+    ));
+    m
 }
 
 fn csv_links(f: &FigureDoc, html: bool) -> String {

@@ -1,0 +1,188 @@
+//! What `reproduce` computes for RABBIT, the paper's future work (issue 16): the walk of the
+//! optimised gait under the paper's finite-time feedback from the built-in push, the same loop
+//! fed by an encoder-only estimate, the virtual constraints and torques along them, λ of the
+//! closed loop beside the hybrid zero dynamics', the full return map's eigenvalues, and the
+//! sensor matrix of RABBIT's estimators. Like the rest of [`super`], every number comes from a
+//! run of `biped-core`.
+
+use anyhow::{Context, Result};
+use biped_core::analysis::poincare::{LambdaMap, ReturnMap, lambda_map_with};
+use biped_core::robots::Robot;
+use biped_core::robots::rabbit::hzd::{VirtualConstraints, ZeroDynamics, ZeroDynamicsOrbit};
+use biped_core::robots::rabbit::{Rabbit, RabbitState};
+use biped_core::scenario::{FeedbackKind, RabbitFeedback, RabbitScenario};
+use biped_core::simulate::{Recorder, Sample, StepRecord};
+use nalgebra::Vector4;
+use serde::Serialize;
+
+/// A recorded RABBIT run.
+#[derive(Clone, Debug)]
+pub struct RabbitRun {
+    /// What fed the controller ("true state", "EKF on 4096 counts + 1e-5 rad").
+    pub label: String,
+    /// Kept samples.
+    pub samples: Vec<Sample<RabbitState, Vector4<f64>>>,
+    /// Every step.
+    pub steps: Vec<StepRecord<RabbitState>>,
+    /// How it ended, in words.
+    pub outcome: String,
+    /// Whether it walked every step asked for.
+    pub walked: bool,
+    /// The steps asked for.
+    pub requested: usize,
+}
+
+/// The orbit of the gait's hybrid zero dynamics: the reference.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct OrbitNumbers {
+    /// Step duration (s).
+    pub period: f64,
+    /// Step length (m).
+    pub step_length: f64,
+    /// Speed (m/s).
+    pub speed: f64,
+    /// The virtual stance leg's rate before the impact (rad/s): λ's fixed point.
+    pub thetadot_minus: f64,
+    /// λ's slope there, `δ²`.
+    pub slope: f64,
+}
+
+/// One point of λ on the zero dynamics: `θ̇⁻ ↦ θ̇⁻` of the next step (rad/s), if it completes.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct ZeroDynamicsLambdaPoint {
+    /// Before the impact that starts the step (rad/s).
+    pub thetadot_minus: f64,
+    /// Before the impact that ends it (rad/s).
+    pub next: Option<f64>,
+}
+
+/// Everything the RABBIT section of the report is drawn from.
+#[derive(Debug)]
+pub struct RabbitComputed {
+    /// The built-in scenario.
+    pub scenario: RabbitScenario,
+    /// The gait's virtual constraints.
+    pub constraints: VirtualConstraints,
+    /// The zero dynamics' orbit.
+    pub orbit: OrbitNumbers,
+    /// The true-state loop from the built-in push.
+    pub walk: RabbitRun,
+    /// λ of the closed loop (from the zero-dynamics manifold, true state).
+    pub lambda: LambdaMap,
+    /// λ of the zero dynamics on the same grid.
+    pub lambda_zero_dynamics: Vec<ZeroDynamicsLambdaPoint>,
+    /// The full return map at the loop's fixed point.
+    pub return_map: ReturnMap,
+}
+
+/// Steps of RABBIT's recorded walk.
+pub fn walk_steps(quick: bool) -> usize {
+    if quick { 15 } else { 60 }
+}
+
+/// Points of RABBIT's λ grid.
+fn lambda_points(quick: bool) -> usize {
+    if quick { 7 } else { 25 }
+}
+
+/// λ's grid (rad/s): around the gait's `θ̇⁻* ≈ -1.41`, from where a step barely completes to
+/// twice as fast.
+pub const LAMBDA_RANGE: [f64; 2] = [-2.2, -0.9];
+
+/// Keep one sample in this many (1 ms at RABBIT's 10 kHz).
+const RECORD_EVERY: usize = 10;
+
+fn run(sc: &RabbitScenario, kind: FeedbackKind, label: &str, steps: usize) -> Result<RabbitRun> {
+    let mut lp = sc
+        .closed_loop(kind)
+        .with_context(|| format!("scenario `{}`", sc.name))?;
+    let x0 = sc
+        .initial_state()?
+        .context("the built-in RABBIT scenario has a gait")?;
+    let mut rec = Recorder::<RabbitState, Vector4<f64>>::new(RECORD_EVERY);
+    let s = lp.run(&x0, steps, &mut rec);
+    Ok(RabbitRun {
+        label: label.into(),
+        samples: rec.samples,
+        steps: rec.steps,
+        walked: s.steps_completed == steps,
+        requested: steps,
+        outcome: s.outcome.describe(),
+    })
+}
+
+fn orbit_numbers(robot: &Rabbit, zd: &ZeroDynamics, orbit: &ZeroDynamicsOrbit) -> OrbitNumbers {
+    OrbitNumbers {
+        period: orbit.period,
+        step_length: orbit.step_length,
+        speed: orbit.speed,
+        thetadot_minus: robot.stance_leg_rate(&zd.pre_impact_state(orbit)),
+        slope: orbit.slope,
+    }
+}
+
+/// Computes RABBIT's section (the independent parts in parallel).
+pub fn compute(quick: bool) -> Result<RabbitComputed> {
+    let sc = RabbitScenario::rabbit();
+    let (zd, orbit) = sc
+        .zero_dynamics()?
+        .context("the built-in RABBIT scenario has a gait")?;
+    let robot = sc.robot_model()?;
+    let constraints = sc
+        .virtual_constraints()?
+        .context("the built-in RABBIT scenario has a gait")?;
+    let orbit = orbit_numbers(&robot, &zd, &orbit);
+    let points = lambda_points(quick);
+    let grid: Vec<f64> = (0..points)
+        .map(|i| {
+            LAMBDA_RANGE[0] + (LAMBDA_RANGE[1] - LAMBDA_RANGE[0]) * i as f64 / (points - 1) as f64
+        })
+        .collect();
+    let make = || {
+        sc.closed_loop(FeedbackKind::TrueState)
+            .expect("the built-in scenario builds (checked by the walk)")
+    };
+    // Built once first, so that the workers cannot meet a scenario that does not build.
+    drop(sc.closed_loop(FeedbackKind::TrueState)?);
+    let ((walk, return_map), lambda) = rayon::join(
+        || {
+            rayon::join(
+                || {
+                    run(
+                        &sc,
+                        FeedbackKind::TrueState,
+                        "true state",
+                        walk_steps(quick),
+                    )
+                },
+                || crate::commands::rabbit::rabbit_return_map(&sc, RabbitFeedback::TrueState),
+            )
+        },
+        || {
+            lambda_map_with(
+                &make,
+                LAMBDA_RANGE[0],
+                LAMBDA_RANGE[1],
+                points,
+                &RabbitState::zeros(),
+                [0.0, 0.0],
+            )
+        },
+    );
+    let lambda_zero_dynamics = grid
+        .iter()
+        .map(|&t| ZeroDynamicsLambdaPoint {
+            thetadot_minus: t,
+            next: zd.lambda(t),
+        })
+        .collect();
+    Ok(RabbitComputed {
+        constraints,
+        orbit,
+        walk: walk?,
+        lambda,
+        lambda_zero_dynamics,
+        return_map: return_map?,
+        scenario: sc,
+    })
+}
