@@ -173,3 +173,62 @@ fn controller_and_observer_updates_allocate_nothing() {
         assert_eq!(n, 0, "{kind:?}: the observer's impact allocates {n} times");
     }
 }
+
+#[test]
+fn rabbits_estimators_allocate_nothing_per_sample() {
+    // The estimators only: RABBIT's controller (`control::rabbit`) is the rcontrol branch's and
+    // is checked there.
+    use biped_core::observer::rabbit::registry::{
+        RABBIT_OBSERVERS, RabbitEstimatorContext, RabbitObserverSettings,
+    };
+    use biped_core::scenario::RabbitScenario;
+    use nalgebra::Vector4;
+    let sc = RabbitScenario::rabbit();
+    let robot = sc.robot_model().unwrap();
+    let x0 = sc.initial_state().unwrap().unwrap();
+    // One recorded step of the true-state loop at the scenario's sample rate.
+    let mut lp = sc.closed_loop(FeedbackKind::TrueState).unwrap();
+    let mut rec = Recorder::new(1);
+    lp.run(&x0, 1, &mut rec);
+    let samples: Vec<_> = rec.samples.iter().map(|s| (s.t, s.x, s.torque)).collect();
+    assert!(samples.len() > 100);
+    let h = 1.0 / sc.simulation.sample_rate;
+    let settings = RabbitObserverSettings::default();
+    for e in RABBIT_OBSERVERS {
+        let cx = RabbitEstimatorContext {
+            robot: &robot,
+            settings: &settings,
+            sensor: &sc.simulation.sensor,
+            sample_rate: sc.simulation.sample_rate,
+            ground_tolerance: sc.simulation.ground_tolerance,
+        };
+        let mut obs = (e.build)(&cx, &x0).unwrap();
+        let mut sensor = Sensor::new(sc.simulation.sensor, robot.model().params().gear_ratio);
+        let meas: Vec<_> = samples
+            .iter()
+            .map(|(t, x, _)| sensor.measure(*t, &robot, x, obs.uses_velocities()))
+            .collect();
+        obs.impact(&Vector4::zeros(), 0.0).unwrap();
+        let (n, ok) = allocations(|| {
+            let mut ok = true;
+            for k in 1..samples.len() {
+                ok &= obs.update(&meas[k], &samples[k - 1].2, h).is_ok();
+            }
+            ok
+        });
+        assert!(ok, "{}: an update failed", e.name);
+        assert_eq!(
+            n,
+            0,
+            "{}: {n} allocations in {} samples",
+            e.name,
+            samples.len() - 1
+        );
+        let (n, _) = allocations(|| obs.impact(&Vector4::zeros(), 1e-4).unwrap());
+        assert_eq!(
+            n, 0,
+            "{}: the estimator's impact allocates {n} times",
+            e.name
+        );
+    }
+}
