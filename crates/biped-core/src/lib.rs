@@ -16,7 +16,9 @@
 //! 3. [`control`]: the decoupling controller on `v = [ψ - ψ_d, θ1 + θ2]` with the Bhat-Bernstein
 //!    finite-time feedback (eqs. 8-10).
 //! 4. [`observer`]: observability maps by Lie derivatives, the twisting observer (eqs. 16-27)
-//!    and the step-by-step observer (eqs. 31-46).
+//!    and the step-by-step observer (eqs. 31-46); the encoder-only estimators of a real robot
+//!    (high-gain, EKF); RABBIT's estimators ([`observer::rabbit`]), built on the estimator
+//!    pieces of any robot ([`observer::generic`]).
 //! 5. [`simulate`]: the hybrid sampled-data closed loop: an error-controlled Dormand-Prince
 //!    integrator with dense output, impacts located by root finding, observer and controller
 //!    at a fixed rate with zero-order hold, outcomes as values.
