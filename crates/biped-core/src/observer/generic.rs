@@ -186,3 +186,53 @@ pub(crate) fn fault_at<S: OdeState>(what: &str, x: &S) -> ObserverFault {
         cause: format!("{what} (x̂ = {:?})", x.as_slice()),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::generalised;
+    use crate::robots::three_link::trig::TrigCache;
+    use crate::robots::three_link::{BipedModel, Gait, StateVector, ThreeLinkBiped};
+    use nalgebra::Vector2;
+
+    /// The general pieces on the three-link robot against its EKF's closed-form fast paths
+    /// (`observer::ekf`): the same RK4 step, the same exact Jacobian, the same process noise.
+    #[test]
+    fn the_general_pieces_equal_the_three_link_fast_paths() {
+        let model = BipedModel::paper();
+        let robot = ThreeLinkBiped::new(model.clone(), Gait::default());
+        let torque = Vector2::new(12.0, -7.0);
+        let h = 1e-3;
+        for x in [
+            [-1.2, 0.9, 0.3, -2.9, -2.5, -0.45],
+            [-1.4, 1.3, 0.1, -2.7, -2.4, -0.45],
+            [0.5, -2.0, -0.8, -3.3, -2.2, -0.6],
+        ] {
+            let x = StateVector::from_column_slice(&x);
+            let (xg, fg) = rk4_with_jacobian::<_, 3, 2, 6>(&robot, &x, &torque, h).unwrap();
+            let mut trig = TrigCache::new();
+            let (xf, ff) = crate::observer::ekf::rk4_with_jacobian(
+                &model,
+                &mut trig,
+                &x,
+                &generalised(&torque),
+                h,
+            )
+            .unwrap();
+            assert!((xg - xf).amax() < 1e-12, "step: {}", (xg - xf).amax());
+            assert!(
+                (fg - ff).amax() < 1e-9 * (1.0 + ff.amax()),
+                "jacobian: {}",
+                (fg - ff).amax()
+            );
+            let q = nalgebra::Vector3::new(x[3], x[4], x[5]);
+            let qg = process_noise::<_, 3, 2, 6>(&robot, &q, 0.3, h).unwrap();
+            let qf = crate::observer::ekf::process_noise(&model, &mut trig, 0.3, &x, h).unwrap();
+            assert!(
+                (qg - qf).amax() < 1e-10 * qf.amax(),
+                "Q: {}",
+                (qg - qf).amax()
+            );
+        }
+    }
+}
