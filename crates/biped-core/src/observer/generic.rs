@@ -3,8 +3,9 @@
 //! of it and its exact Jacobian by dual numbers, the process noise of an unmodelled
 //! generalised force, the Jacobian of any map by dual numbers, and the prediction and impact of
 //! an estimate. RABBIT's estimators ([`super::rabbit`]) are built from these; the three-link
-//! robot's keep their closed-form fast paths (`observer::ekf`, `observer::common`), which a
-//! test (`tests/rabbit_observers.rs`) compares with these general forms.
+//! robot's keep their closed-form fast paths (`observer::ekf`, `observer::common`), which the
+//! unit test below compares with these general forms (and `tests/rabbit_observers.rs` the
+//! flow).
 //!
 //! A state is `x = [q̇; q]` of size `S = 2N` (`N` the configuration size). Stable Rust cannot
 //! write `2N` as a const expression, so `S` is a const parameter of its own and each function
