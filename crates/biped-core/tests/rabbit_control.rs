@@ -4,7 +4,6 @@
 //! (`docs/decisions.md` §27, numbers in `docs/results.md`).
 
 use biped_core::analysis::poincare::{lambda_map_with, return_map_with};
-use biped_core::control::Controller;
 use biped_core::robots::Robot;
 use biped_core::robots::rabbit::{Rabbit, RabbitState};
 use biped_core::scenario::{FeedbackKind, RabbitScenario};

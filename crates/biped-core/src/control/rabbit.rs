@@ -6,7 +6,7 @@
 //!
 //! `Γ = (L_g L_f y)⁻¹ (v - L_f² y)`, `L_g L_f y = J D⁻¹ B`, `L_f² y = J D⁻¹ (-C q̇ - G) + J̇ q̇`,
 //!
-//! `v_i = ε² Υ(y_i, ẏ_i / ε)` (eq. 9 under the `Rate` reading of `ε`, [`EpsilonScaling`]; eq. 10's
+//! `v_i = ε² Υ(y_i, ẏ_i / ε)` (eq. 9 under the `Rate` reading of `ε`, [`super::EpsilonScaling`]; eq. 10's
 //! `Υ` is [`super::upsilon`]), then each torque saturated at the model's `torque_limit`. On the
 //! zero-dynamics manifold `Z = {y = 0, ẏ = 0}` the law gives exactly the feed-forward torque
 //! that holds the constraints, [`VirtualConstraints::hold`] (WGK 2003, eq. (71) with `v = 0`);
