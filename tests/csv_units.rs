@@ -45,7 +45,7 @@ const BASIN: [&str; 8] = [
 fn every_csv_header_names_its_units() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
-    let runs: [&[&str]; 6] = [
+    let runs: [&[&str]; 9] = [
         &[
             "simulate",
             "--scenario",
@@ -88,6 +88,39 @@ fn every_csv_header_names_its_units() {
         ],
         &["poincare", "--points", "3", "--out", "poincare"],
         &["observability", "--out", "observability"],
+        &[
+            "simulate",
+            "--scenario",
+            "rabbit",
+            "--steps",
+            "1",
+            "--out",
+            "rabbit",
+        ],
+        &[
+            "basin",
+            "--scenario",
+            "rabbit",
+            "--grid",
+            "1x1x2",
+            "--max-steps",
+            "2",
+            "--out",
+            "rabbit-basin",
+        ],
+        &[
+            "poincare",
+            "--scenario",
+            "rabbit",
+            "--from",
+            "-1.6",
+            "--to",
+            "-1.2",
+            "--points",
+            "2",
+            "--out",
+            "rabbit-poincare",
+        ],
     ];
     let mut checked = Vec::new();
     for args in runs {
@@ -114,6 +147,9 @@ fn every_csv_header_names_its_units() {
             "compass/trajectory.csv",
             "observability/determinants.csv",
             "poincare/lambda.csv",
+            "rabbit-basin/basin.csv",
+            "rabbit-poincare/lambda.csv",
+            "rabbit/trajectory.csv",
             "sim/trajectory.csv",
         ]
     );
