@@ -29,16 +29,17 @@ pub enum AnyScenario {
     ThreeLink(Box<Scenario>),
     /// The passive compass gait.
     CompassGait(Box<CompassGaitScenario>),
-    /// RABBIT, the five-link biped (model, gait, feedback controller; no estimator yet).
+    /// RABBIT, the five-link biped (model, gait, feedback controller, estimators).
     Rabbit(Box<RabbitScenario>),
 }
 
-/// The refusal of a command that needs an estimator (or the three-link biped's observers), for
-/// RABBIT, which none supports yet: a bad-input error naming the scenario, the command and why.
+/// The refusal of a command RABBIT does not have (the three-link biped's observability maps and
+/// sensor benchmark): a bad-input error naming the scenario, the command and what RABBIT has.
 pub fn refuse_rabbit(sc: &RabbitScenario, command: &str) -> anyhow::Error {
     bad_input(format!(
-        "scenario `{}`: `{command}` needs an estimator of the robot's state, and no estimator supports rabbit yet (issue 16 item 4): RABBIT has inspect, scenario, gait, and simulate, return-map, poincare and basin with true-state feedback",
-        sc.name
+        "scenario `{}`: `{command}` is not implemented for rabbit: RABBIT has inspect, scenario, gait, simulate (true state or --observer {}), and return-map, poincare and basin on the true state",
+        sc.name,
+        biped_core::observer::rabbit::registry::names().join(", ")
     ))
 }
 
@@ -297,32 +298,7 @@ fn finite_nonneg(name: &str, v: f64) -> Result<f64> {
 
 /// Applies the loop options to the scenario and picks the feedback path.
 pub fn apply(sc: &mut Scenario, a: &LoopArgs) -> Result<FeedbackKind> {
-    if let Some(f) = a.friction {
-        sc.simulation.friction = finite_nonneg("friction", f)?;
-    }
-    if let Some(n) = a.noise {
-        sc.simulation.sensor.noise_std = finite_nonneg("noise", n)?;
-    }
-    if let Some(n) = a.velocity_noise {
-        sc.simulation.sensor.velocity_noise_std = finite_nonneg("velocity-noise", n)?;
-    }
-    if let Some(c) = a.encoder_counts {
-        if c == 0 {
-            return Err(bad_input("--encoder-counts 0: must be >= 1"));
-        }
-        sc.simulation.sensor.encoder_counts = Some(c);
-    }
-    if let Some(s) = a.seed {
-        sc.simulation.sensor.seed = s;
-    }
-    if let Some(r) = a.sample_rate {
-        if !(r.is_finite() && r > 0.0) {
-            return Err(bad_input(format!(
-                "--sample-rate {r}: must be a finite number > 0 (Hz)"
-            )));
-        }
-        sc.simulation.sample_rate = r;
-    }
+    apply_simulation(&mut sc.simulation, a)?;
     if let Some(s) = a.singularity {
         sc.observer.smo.singularity = match s {
             SingularityArg::Prop2 => Singularity::Prop2 { threshold: 0.5 },
@@ -340,19 +316,64 @@ pub fn apply(sc: &mut Scenario, a: &LoopArgs) -> Result<FeedbackKind> {
         sc.observer.smo.discretization = d;
         sc.observer.step_by_step.discretization = d;
     }
+    if let Some(f) = a.model_error {
+        sc.plant.model_error = f;
+    }
+    let kind = feedback_of(a, sc.feedback)?;
+    if kind == FeedbackKind::TrueState {
+        // The seed also draws the plant's model error, which the true state does feel.
+        refuse_sensor_options(a, sc.plant.model_error != 0.0)?;
+    }
+    // The scenario as run names the feedback it ran with, so that what is recorded of it
+    // (outputs' fingerprints) says what was computed.
+    sc.feedback = kind;
+    validate(sc)?;
+    Ok(kind)
+}
+
+/// The loop options every robot's closed loop has, applied to its settings: joint friction, the
+/// sensor (noise, encoders, seed, velocities and their differentiator, contact sensing), the
+/// sample rate, the guard and its ground tolerance.
+pub fn apply_simulation(sim: &mut biped_core::simulate::SimConfig, a: &LoopArgs) -> Result<()> {
+    if let Some(f) = a.friction {
+        sim.friction = finite_nonneg("friction", f)?;
+    }
+    if let Some(n) = a.noise {
+        sim.sensor.noise_std = finite_nonneg("noise", n)?;
+    }
+    if let Some(n) = a.velocity_noise {
+        sim.sensor.velocity_noise_std = finite_nonneg("velocity-noise", n)?;
+    }
+    if let Some(c) = a.encoder_counts {
+        if c == 0 {
+            return Err(bad_input("--encoder-counts 0: must be >= 1"));
+        }
+        sim.sensor.encoder_counts = Some(c);
+    }
+    if let Some(s) = a.seed {
+        sim.sensor.seed = s;
+    }
+    if let Some(r) = a.sample_rate {
+        if !(r.is_finite() && r > 0.0) {
+            return Err(bad_input(format!(
+                "--sample-rate {r}: must be a finite number > 0 (Hz)"
+            )));
+        }
+        sim.sample_rate = r;
+    }
     if let Some(v) = a.velocities {
-        sc.simulation.sensor.velocities = match v {
+        sim.sensor.velocities = match v {
             VelocitiesArg::Measured => VelocitySource::Measured,
             VelocitiesArg::Differentiated => VelocitySource::Differentiated,
         };
     }
     if let Some(d) = a.differentiator {
-        if sc.simulation.sensor.velocities != VelocitySource::Differentiated {
+        if sim.sensor.velocities != VelocitySource::Differentiated {
             return Err(bad_input(
                 "--differentiator: the velocities are measured (tachometers), so no differentiator runs; add --velocities differentiated",
             ));
         }
-        sc.simulation.sensor.differentiator = match d {
+        sim.sensor.differentiator = match d {
             DifferentiatorArg::Levant => DifferentiatorSpec::Levant(Default::default()),
             DifferentiatorArg::FilteredDifference => {
                 DifferentiatorSpec::FilteredDifference(Default::default())
@@ -360,29 +381,31 @@ pub fn apply(sc: &mut Scenario, a: &LoopArgs) -> Result<FeedbackKind> {
         };
     }
     if let Some(c) = a.contact {
-        sc.simulation.sensor.contact = match c {
+        sim.sensor.contact = match c {
             ContactArg::Exact => ContactSensing::Exact,
             ContactArg::Sampled => ContactSensing::Sampled,
         };
     }
     if let Some(g) = a.guard {
-        sc.simulation.guard = match g {
+        sim.guard = match g {
             GuardArg::Angle => Guard::Angle,
             GuardArg::Contact => Guard::Contact,
         };
     }
     if let Some(t) = a.ground_tolerance {
-        if sc.simulation.guard != Guard::Contact {
+        if sim.guard != Guard::Contact {
             return Err(bad_input(format!(
                 "--ground-tolerance {t}: only the contact guard has a ground tolerance; add --guard contact"
             )));
         }
-        sc.simulation.ground_tolerance = t;
+        sim.ground_tolerance = t;
     }
-    if let Some(f) = a.model_error {
-        sc.plant.model_error = f;
-    }
-    let kind = match (a.feedback, a.observer) {
+    Ok(())
+}
+
+/// The feedback path `--feedback` and `--observer` ask for (`default` when neither does).
+pub fn feedback_of(a: &LoopArgs, default: FeedbackKind) -> Result<FeedbackKind> {
+    Ok(match (a.feedback, a.observer) {
         (Some(FeedbackArg::TrueState), Some(ObserverArg(Some(_)))) => {
             return Err(bad_input(
                 "--feedback true-state and --observer contradict each other (true-state feedback uses no observer)",
@@ -390,38 +413,35 @@ pub fn apply(sc: &mut Scenario, a: &LoopArgs) -> Result<FeedbackKind> {
         }
         (Some(FeedbackArg::TrueState), _) => FeedbackKind::TrueState,
         (_, Some(o)) => o.feedback(),
-        (_, None) => sc.feedback,
-    };
-    // With true-state feedback no observer reads the sensor: the options that shape the
-    // measurements or the observer would be accepted and change nothing.
-    if kind == FeedbackKind::TrueState {
-        let ignored: Vec<&str> = [
-            ("--noise", a.noise.is_some()),
-            ("--velocity-noise", a.velocity_noise.is_some()),
-            ("--encoder-counts", a.encoder_counts.is_some()),
-            // The seed also draws the plant's model error, which the true state does feel.
-            ("--seed", a.seed.is_some() && sc.plant.model_error == 0.0),
-            ("--velocities", a.velocities.is_some()),
-            ("--differentiator", a.differentiator.is_some()),
-            ("--contact", a.contact.is_some()),
-            ("--singularity", a.singularity.is_some()),
-            ("--discretization", a.discretization.is_some()),
-        ]
-        .into_iter()
-        .filter_map(|(name, given)| given.then_some(name))
-        .collect();
-        if !ignored.is_empty() {
-            return Err(bad_input(format!(
-                "{}: no effect with true-state feedback (no observer reads the sensor); choose an observer with --observer",
-                ignored.join(", ")
-            )));
-        }
+        (_, None) => default,
+    })
+}
+
+/// With true-state feedback no observer reads the sensor: the options that shape the
+/// measurements or the observer would be accepted and change nothing, so each is refused by
+/// name (`--seed` is kept when `seed_matters`, as when it draws a plant's model error).
+pub fn refuse_sensor_options(a: &LoopArgs, seed_matters: bool) -> Result<()> {
+    let ignored: Vec<&str> = [
+        ("--noise", a.noise.is_some()),
+        ("--velocity-noise", a.velocity_noise.is_some()),
+        ("--encoder-counts", a.encoder_counts.is_some()),
+        ("--seed", a.seed.is_some() && !seed_matters),
+        ("--velocities", a.velocities.is_some()),
+        ("--differentiator", a.differentiator.is_some()),
+        ("--contact", a.contact.is_some()),
+        ("--singularity", a.singularity.is_some()),
+        ("--discretization", a.discretization.is_some()),
+    ]
+    .into_iter()
+    .filter_map(|(name, given)| given.then_some(name))
+    .collect();
+    if !ignored.is_empty() {
+        return Err(bad_input(format!(
+            "{}: no effect with true-state feedback (no observer reads the sensor); choose an observer with --observer",
+            ignored.join(", ")
+        )));
     }
-    // The scenario as run names the feedback it ran with, so that what is recorded of it
-    // (outputs' fingerprints) says what was computed.
-    sc.feedback = kind;
-    validate(sc)?;
-    Ok(kind)
+    Ok(())
 }
 
 /// Name of a feedback path as written on the command line.

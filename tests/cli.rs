@@ -1474,10 +1474,7 @@ fn rabbit_is_inspected_and_every_command_needing_an_estimator_is_refused_by_name
             .clone();
         let err = String::from_utf8(out.stderr).unwrap();
         assert!(
-            err.contains(&format!(
-                "`{}` needs an estimator of the robot's state, and no estimator supports rabbit yet",
-                cmd[0]
-            )),
+            err.contains(&format!("`{}` is not implemented for rabbit", cmd[0])),
             "{args:?}: {err}"
         );
         assert_eq!(err.lines().count(), 1, "{err}");

@@ -1,6 +1,7 @@
 //! CLI tests of RABBIT's closed loop (issue 16 item 3): `simulate`, `return-map`, `poincare`
 //! and `basin` on `--scenario rabbit` with true-state feedback, their refusals (an observer:
-//! no estimator supports rabbit yet; bad scenario values, named), and the bytes.
+//! an estimator RABBIT lacks; bad scenario values, named), the bytes, and every RABBIT estimator
+//! walking on encoders.
 
 use assert_cmd::Command;
 use serde_json::Value;
@@ -124,19 +125,35 @@ fn simulate_walks_rabbit_60_steps_and_reports_its_gait() {
 }
 
 #[test]
-fn rabbit_refuses_an_observer_and_bad_settings_by_name() {
+fn rabbit_refuses_an_observer_it_lacks_and_bad_settings_by_name() {
     let dir = tempfile::tempdir().unwrap();
-    for cmd in ["simulate", "return-map", "poincare", "basin"] {
+    // The analyses run the loop on the true state only.
+    for cmd in ["return-map", "poincare", "basin"] {
         refused(
             dir.path(),
-            &[cmd, "--scenario", "rabbit", "--observer", "smo"],
-            &["--observer `smo`", "no estimator supports rabbit yet"],
+            &[cmd, "--scenario", "rabbit", "--observer", "ekf"],
+            &["--observer `ekf`", "on the true state only"],
         );
     }
+    // A three-link observer RABBIT has no version of.
+    refused(
+        dir.path(),
+        &[
+            "simulate",
+            "--scenario",
+            "rabbit",
+            "--observer",
+            "step-by-step",
+        ],
+        &[
+            "--observer `step-by-step`",
+            "not an estimator of rabbit (those are smo, high-gain, ekf, ekf-geometry)",
+        ],
+    );
     refused(
         dir.path(),
         &["simulate", "--scenario", "rabbit", "--feedback", "estimate"],
-        &["--feedback estimate", "no estimator supports rabbit yet"],
+        &["--feedback estimate", "choose one with --observer"],
     );
     refused(
         dir.path(),
@@ -151,7 +168,7 @@ fn rabbit_refuses_an_observer_and_bad_settings_by_name() {
     refused(
         dir.path(),
         &["poincare", "--scenario", "rabbit", "--psi-error", "0.1"],
-        &["--psi-error", "no estimator supports rabbit yet"],
+        &["--psi-error", "on the true state only"],
     );
     refused(
         dir.path(),
@@ -324,4 +341,58 @@ fn return_map_poincare_and_basin_run_on_rabbit() {
         ],
     );
     assert_eq!(bytes, again);
+}
+
+#[test]
+fn every_rabbit_estimator_feeds_the_loop_and_the_ekf_walks_on_encoders() {
+    let dir = tempfile::tempdir().unwrap();
+    for name in ["smo", "high-gain", "ekf", "ekf-geometry"] {
+        let (v, _) = run_json(
+            dir.path(),
+            &[
+                "simulate",
+                "--scenario",
+                "rabbit",
+                "--observer",
+                name,
+                "--steps",
+                "3",
+                "--sample-rate",
+                "1000",
+                "--json",
+            ],
+        );
+        assert_eq!(v["feedback"], name);
+        assert_eq!(v["outcome"], "walking", "{name}: {}", v["outcome_detail"]);
+        // Started 0.105 rad off on the torso (IV.2.1's error), the estimate has joined the
+        // robot by the third impact.
+        let e = v["steps"][2]["psi_error_at_impact"].as_f64().unwrap();
+        assert!(e.abs() < 1e-3, "{name}: e_psi at the third impact {e}");
+    }
+    // No tachometer, 4096 counts and 1e-5 rad of noise: the EKF still walks.
+    let (v, _) = run_json(
+        dir.path(),
+        &[
+            "simulate",
+            "--scenario",
+            "rabbit",
+            "--observer",
+            "ekf",
+            "--encoder-counts",
+            "4096",
+            "--noise",
+            "1e-5",
+            "--velocities",
+            "differentiated",
+            "--steps",
+            "6",
+            "--sample-rate",
+            "1000",
+            "--json",
+        ],
+    );
+    assert_eq!(v["outcome"], "walking", "{}", v["outcome_detail"]);
+    assert_eq!(v["steps_completed"], 6);
+    let e = v["steps"][5]["psi_error_at_impact"].as_f64().unwrap();
+    assert!(e.abs() < 1e-2, "e_psi at the sixth impact {e}");
 }

@@ -366,7 +366,7 @@ pub fn simulate(
         AnyScenario::Rabbit(sc) => {
             if user.is_some() || controller.is_some_and(|c| !c.is_none()) {
                 return Err(pyo3::exceptions::PyValueError::new_err(
-                    "RABBIT's loop runs its own feedback controller on the true state (no estimator supports rabbit yet): observer= and controller= objects are not taken for it",
+                    "RABBIT's loop runs its own feedback controller and takes its estimators by name (observer=\"ekf\", \"ekf-geometry\", \"high-gain\" or \"smo\"): observer and controller objects are not taken for it",
                 ));
             }
             rabbit_run(py, &sc, &a)

@@ -158,12 +158,16 @@ def test_simulate_options_are_checked_with_the_cli_messages():
         assert any(m in str(e.value) for m in msg.split("|")), (kwargs, str(e.value))
     with pytest.raises(ValueError, match="the compass gait is passive"):
         bo.simulate("compass-gait", friction=1.0)
-    # RABBIT walks under its feedback controller on the true state; no estimator supports it
-    # yet: an observer is refused with the CLI's words.
-    with pytest.raises(ValueError, match="no estimator supports rabbit yet"):
-        bo.simulate("rabbit", observer="smo", steps=2)
+    # RABBIT walks under its feedback controller on the true state or on one of its
+    # estimators, by name; one it lacks is refused with the CLI's words.
+    with pytest.raises(ValueError, match="not an estimator of rabbit"):
+        bo.simulate("rabbit", observer="step-by-step", steps=2)
     rb = bo.simulate("rabbit", steps=2)
     assert rb.outcome == "walking" and rb.x.shape[1] == 10 and rb.torque.shape[1] == 4
+    re = bo.simulate("rabbit", observer="ekf", steps=2, sample_rate=1000.0)
+    assert re.outcome == "walking" and re.feedback == "ekf"
+    # The estimate started 0.105 rad off on the torso and joined the robot.
+    assert abs(re.x_hat[-1, 9] - re.x[-1, 9]) < 1e-3
 
 
 def test_every_registered_observer_runs():

@@ -21,93 +21,37 @@ use biped_core::simulate::{
 use nalgebra::Vector4;
 use serde::Serialize;
 
-/// Refuses the loop options that have nothing to act on in RABBIT's true-state loop, naming
-/// each, and an observer (none supports RABBIT yet).
-fn refuse_loop_options(a: &LoopArgs, kind: FeedbackKind) -> Result<()> {
-    if kind != FeedbackKind::TrueState {
-        // The path an estimator would take: refused while RABBIT_OBSERVERS has none of its name.
-        RabbitFeedback::of(kind).map_err(|e| crate::bad_input(format!("--{e}")))?;
-    }
-    let ignored: Vec<&str> = [
-        ("--noise", a.noise.is_some()),
-        ("--velocity-noise", a.velocity_noise.is_some()),
-        ("--encoder-counts", a.encoder_counts.is_some()),
-        ("--seed", a.seed.is_some()),
-        ("--velocities", a.velocities.is_some()),
-        ("--differentiator", a.differentiator.is_some()),
-        ("--contact", a.contact.is_some()),
-        ("--singularity", a.singularity.is_some()),
-        ("--discretization", a.discretization.is_some()),
-    ]
-    .into_iter()
-    .filter_map(|(name, given)| given.then_some(name))
-    .collect();
-    if !ignored.is_empty() {
-        return Err(crate::bad_input(format!(
-            "{}: no effect with true-state feedback (no observer reads the sensor; no estimator supports rabbit yet)",
-            ignored.join(", ")
-        )));
+/// Applies the loop options to RABBIT's scenario: friction in the four actuated joints, the
+/// sensor, the sample rate, the guard and its tolerance as for the three-link biped
+/// ([`crate::config::apply_simulation`]); the feedback path, an estimator of
+/// [`biped_core::scenario::RABBIT_OBSERVERS`] or the true state, with the sensor's options
+/// refused by name when no observer reads them; the three-link observers' own options and a
+/// plant's model error are refused.
+pub fn apply(sc: &RabbitScenario, a: &LoopArgs) -> Result<(RabbitScenario, RabbitFeedback)> {
+    if a.singularity.is_some() || a.discretization.is_some() {
+        return Err(crate::bad_input(
+            "--singularity, --discretization: options of the three-link observers; RABBIT's are set in the scenario's [observer.*] tables",
+        ));
     }
     if a.model_error.is_some() {
         return Err(crate::bad_input(
             "--model-error: RABBIT's scenario has no [plant] (the plant is the model)",
         ));
     }
-    Ok(())
-}
-
-/// Applies the loop options to RABBIT's scenario: `--friction` (Coulomb friction in the four
-/// actuated joints), `--sample-rate`, `--guard` and `--ground-tolerance` as for the three-link
-/// biped; the feedback must be the true state; the rest is refused by name.
-pub fn apply(sc: &RabbitScenario, a: &LoopArgs) -> Result<(RabbitScenario, RabbitFeedback)> {
-    let kind = match (a.feedback, a.observer) {
-        (Some(FeedbackArg::TrueState), Some(crate::cli::ObserverArg(Some(_)))) => {
-            return Err(crate::bad_input(
-                "--feedback true-state and --observer contradict each other (true-state feedback uses no observer)",
-            ));
-        }
-        (_, Some(o)) => o.feedback(),
-        (Some(FeedbackArg::Estimate), None) => {
-            return Err(crate::bad_input(format!(
-                "--feedback estimate: scenario `{}` names no observer, and no estimator supports rabbit yet (RABBIT's estimators are issue 16 item 4); use --feedback true-state",
-                sc.name
-            )));
-        }
-        _ => FeedbackKind::TrueState,
-    };
-    refuse_loop_options(a, kind)?;
-    let feedback = RabbitFeedback::of(kind).map_err(|e| crate::bad_input(e.to_string()))?;
+    if a.feedback == Some(FeedbackArg::Estimate) && a.observer.is_none() {
+        return Err(crate::bad_input(format!(
+            "--feedback estimate: scenario `{}` names no estimator; choose one with --observer ({})",
+            sc.name,
+            biped_core::observer::rabbit::registry::names().join(", ")
+        )));
+    }
+    let kind = crate::config::feedback_of(a, FeedbackKind::TrueState)?;
+    if kind == FeedbackKind::TrueState {
+        crate::config::refuse_sensor_options(a, false)?;
+    }
+    let feedback = RabbitFeedback::of(kind).map_err(|e| crate::bad_input(format!("--{e}")))?;
     let mut sc = sc.clone();
-    if let Some(f) = a.friction {
-        if !(f.is_finite() && f >= 0.0) {
-            return Err(crate::bad_input(format!(
-                "--friction {f}: must be a finite number >= 0"
-            )));
-        }
-        sc.simulation.friction = f;
-    }
-    if let Some(r) = a.sample_rate {
-        if !(r.is_finite() && r > 0.0) {
-            return Err(crate::bad_input(format!(
-                "--sample-rate {r}: must be a finite number > 0 (Hz)"
-            )));
-        }
-        sc.simulation.sample_rate = r;
-    }
-    if let Some(g) = a.guard {
-        sc.simulation.guard = match g {
-            crate::cli::GuardArg::Angle => biped_core::simulate::Guard::Angle,
-            crate::cli::GuardArg::Contact => biped_core::simulate::Guard::Contact,
-        };
-    }
-    if let Some(t) = a.ground_tolerance {
-        if sc.simulation.guard != biped_core::simulate::Guard::Contact {
-            return Err(crate::bad_input(format!(
-                "--ground-tolerance {t}: only the contact guard has a ground tolerance; add --guard contact"
-            )));
-        }
-        sc.simulation.ground_tolerance = t;
-    }
+    crate::config::apply_simulation(&mut sc.simulation, a)?;
     crate::config::validate_rabbit(&sc, &format!("scenario `{}`", sc.name))?;
     if sc.gait.is_none() {
         return Err(crate::bad_input(format!(
@@ -116,6 +60,23 @@ pub fn apply(sc: &RabbitScenario, a: &LoopArgs) -> Result<(RabbitScenario, Rabbi
         )));
     }
     Ok((sc, feedback))
+}
+
+/// [`apply`] for the analyses (`return-map`, `poincare`, `basin`), which run RABBIT's loop on
+/// the true state only: an estimator is refused by name.
+fn apply_true_state(
+    sc: &RabbitScenario,
+    a: &LoopArgs,
+    command: &str,
+) -> Result<(RabbitScenario, RabbitFeedback)> {
+    let (sc, fb) = apply(sc, a)?;
+    if let RabbitFeedback::Observer(e) = fb {
+        return Err(crate::bad_input(format!(
+            "--observer `{}`: `{command}` on rabbit runs the loop on the true state only (RABBIT's estimators run in `simulate`); drop --observer",
+            e.name
+        )));
+    }
+    Ok((sc, fb))
 }
 
 /// The scenario's loop, or the reason it cannot be built (bad input).
@@ -476,7 +437,8 @@ pub fn rabbit_return_map(sc: &RabbitScenario, fb: RabbitFeedback) -> Result<Retu
 
 /// `biped return-map` on RABBIT.
 pub fn return_map(sc: &RabbitScenario, a: &ReturnMapArgs) -> Result<()> {
-    let (sc, fb) = apply(sc, &a.run)?;
+    const COMMAND: &str = "return-map";
+    let (sc, fb) = apply_true_state(sc, &a.run, COMMAND)?;
     let r = rabbit_return_map(&sc, fb)?;
     if a.json {
         let prov = provenance("return-map", fb, &serde_json::json!({}), &sc)?;
@@ -529,7 +491,7 @@ struct RabbitPoincare<'a> {
 fn lambda_grid(a: &PoincareArgs) -> Result<(f64, f64, usize)> {
     if a.psi_error.is_some() || a.dpsi_error.is_some() {
         return Err(crate::bad_input(
-            "--psi-error, --dpsi-error: errors of an estimate, and no estimator supports rabbit yet (RABBIT's λ starts on the zero-dynamics manifold with the true state)",
+            "--psi-error, --dpsi-error: errors of an estimate; RABBIT's λ runs the loop on the true state only, from the zero-dynamics manifold",
         ));
     }
     if a.resume {
@@ -567,7 +529,8 @@ fn lambda_grid(a: &PoincareArgs) -> Result<(f64, f64, usize)> {
 /// the outputs converged before the impact), its fixed point and slope, beside the zero
 /// dynamics' own.
 pub fn poincare(sc: &RabbitScenario, a: &PoincareArgs) -> Result<()> {
-    let (sc, fb) = apply(sc, &a.run)?;
+    const COMMAND: &str = "poincare";
+    let (sc, fb) = apply_true_state(sc, &a.run, COMMAND)?;
     let (from, to, points) = lambda_grid(a)?;
     let (zd, orbit) = sc
         .zero_dynamics()?
@@ -719,7 +682,8 @@ struct RabbitBasin {
 /// stance leg's rate before an impact; a point converges if `θ̇⁻` settles within 1e-3 rad/s of
 /// the cycle's, as for the three-link biped.
 pub fn basin(sc: &RabbitScenario, a: &BasinArgs) -> Result<()> {
-    let (sc, fb) = apply(sc, &a.run)?;
+    const COMMAND: &str = "basin";
+    let (sc, fb) = apply_true_state(sc, &a.run, COMMAND)?;
     if a.shard.is_some() {
         return Err(crate::bad_input(
             "--shard: RABBIT's basin is not sharded yet",

@@ -26,7 +26,7 @@ pub struct RabbitFigure {
 }
 
 /// RABBIT's figures, in the report's order.
-pub const RABBIT_FIGURES: [RabbitFigure; 4] = [
+pub const RABBIT_FIGURES: [RabbitFigure; 5] = [
     RabbitFigure {
         doc: FigureDoc {
             id: "rabbit01",
@@ -66,6 +66,16 @@ pub const RABBIT_FIGURES: [RabbitFigure; 4] = [
             extra_csv: &[],
         },
         render: convergence,
+    },
+    RabbitFigure {
+        doc: FigureDoc {
+            id: "rabbit05",
+            label: "RABBIT: which estimator on which sensors",
+            caption: None,
+            reading: "The sensor benchmark on RABBIT: every RABBIT estimator (rows) feeding the controller on each sensor grade of issue 13 (columns; encoders with no tachometer, their rates by Levant's differentiator), the nominal plant, from IV.2.1's error on ψ, ψ̇ at 1 kHz. A cell's colour is the RMS of ψ − ψ̂ at the impacts from the third on (log scale, green small, red large), grey if the loop fell; its text the steps walked and that RMS. One seed; docs/results.md has the 4-seed matrix with friction and model error (cargo run --release -p biped-core --example rabbit_estimators).",
+            extra_csv: &[],
+        },
+        render: sensor_matrix,
     },
 ];
 
@@ -252,33 +262,40 @@ fn walk(d: &RabbitComputed, dir: &Path) -> Result<()> {
         |r| walk_draw(r, d, &sticks),
         |r| walk_draw(r, d, &sticks),
     )?;
-    // The animation: the first three steps every 10 ms, played four times slower.
-    let anim = frames(&d.walk, 3, 0.01);
+    // The animation: the estimate-based walk's three steps every 10 ms, played four times
+    // slower, the robot drawn from the estimate dashed over the true one.
+    let run = &d.walk_estimated;
+    let off_e = offsets(run);
+    let anim = frames(run, 3, 0.01);
     if anim.is_empty() {
-        anyhow::bail!("RABBIT's walk recorded no samples");
+        anyhow::bail!("RABBIT's estimate-based walk recorded no samples");
     }
-    let names = [
-        "stance shin",
-        "stance thigh",
-        "swing thigh",
-        "swing shin",
-        "torso",
-    ];
+    let at = |s: &biped_core::simulate::Sample<RabbitState, nalgebra::Vector4<f64>>, est: bool| {
+        Stick5::of(&m, if est { &s.x_hat } else { &s.x }, offset(&off_e, s.step))
+    };
+    let names = ["stance shin", "stance thigh", "swing thigh", "swing shin", "torso"];
     let colors = ["#1f77b4", "#1f77b4", "#17becf", "#17becf", "#3c3c3c"];
-    let tracks: Vec<smil::Track> = (0..5)
-        .map(|i| smil::Track {
-            title: format!("true {}", names[i]),
-            color: colors[i],
-            width: 6,
-            dashed: false,
-            frames: anim.iter().map(|s| stick(s).links()[i]).collect(),
-        })
-        .collect();
+    let mut tracks = Vec::new();
+    for est in [false, true] {
+        for i in 0..5 {
+            tracks.push(smil::Track {
+                title: format!("{} {}", if est { "estimated" } else { "true" }, names[i]),
+                color: if est { "#ff7f0e" } else { colors[i] },
+                width: if est { 3 } else { 6 },
+                dashed: est,
+                frames: anim.iter().map(|s| at(s, est).links()[i]).collect(),
+            });
+        }
+    }
     let t_end = anim.last().map(|s| s.t).unwrap_or(0.0);
     let x_end = anim
         .iter()
-        .map(|s| stick(s).swing_foot.0.max(stick(s).head.0))
+        .map(|s| {
+            let k = at(s, false);
+            k.swing_foot.0.max(k.head.0)
+        })
         .fold(0.0, f64::max);
+    let e0 = anim.first().map(|s| s.x[9] - s.x_hat[9]).unwrap_or(0.0);
     let svg = smil::svg(
         smil::Window {
             x0: -0.5,
@@ -287,10 +304,13 @@ fn walk(d: &RabbitComputed, dir: &Path) -> Result<()> {
             z1: 1.6,
             scale: 300.0,
         },
-        "RABBIT: the first three steps of the optimised gait from the push",
-        "RABBIT, optimised gait (0.7 m/s), finite-time feedback on four virtual constraints: the first three steps",
+        &format!("RABBIT fed by the {}: the first three steps", run.label),
         &format!(
-            "simulated time 0 to {t_end:.2} s (played 4× slower); stance leg blue, swing leg cyan, torso grey"
+            "RABBIT, {}: the estimate (dashed orange) starts {e0:+.3} rad off on the torso and joins the robot",
+            run.label
+        ),
+        &format!(
+            "simulated time 0 to {t_end:.2} s (played 4× slower); true robot: stance leg blue, swing leg cyan, torso grey; estimate x̂ dashed orange"
         ),
         t_end * 4.0,
         &tracks,
@@ -653,5 +673,109 @@ fn convergence(d: &RabbitComputed, dir: &Path) -> Result<()> {
         style::DOUBLE,
         |r| convergence_draw(r, d),
         |r| convergence_draw(r, d),
+    )
+}
+
+/// Colour of an RMS error on a log scale from 1e-12 (green) to 1e-1 rad (red).
+fn heat(rms: f64) -> RGBColor {
+    let u = ((rms.max(1e-12).log10() + 12.0) / 11.0).clamp(0.0, 1.0);
+    let mix = |a: u8, b: u8| (a as f64 + (b as f64 - a as f64) * u).round() as u8;
+    RGBColor(mix(120, 214), mix(200, 60), mix(120, 50))
+}
+
+fn matrix_draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &RabbitComputed) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let area = style::titled(
+        root,
+        "RABBIT: each estimator on each sensor grade (nominal plant, 1 kHz, one seed)",
+    )?;
+    let grades: Vec<&str> = crate::computed::rabbit::grades().iter().map(|g| g.0).collect();
+    let estimators: Vec<&str> = biped_core::scenario::RABBIT_OBSERVERS
+        .iter()
+        .map(|e| e.name)
+        .collect();
+    let (w, h) = area.dim_in_pixel();
+    let (left, top) = (150i32, 40i32);
+    let cw = (w as i32 - left - 20) / grades.len() as i32;
+    let ch = (h as i32 - top - 20) / estimators.len() as i32;
+    let font = style::legend_font();
+    for (j, g) in grades.iter().enumerate() {
+        area.draw(&Text::new(
+            g.to_string(),
+            (left + j as i32 * cw + 10, top - 28),
+            font.clone(),
+        ))?;
+    }
+    for (i, e) in estimators.iter().enumerate() {
+        area.draw(&Text::new(
+            e.to_string(),
+            (10, top + i as i32 * ch + ch / 2 - 8),
+            font.clone(),
+        ))?;
+        for (j, g) in grades.iter().enumerate() {
+            let Some(c) = d
+                .matrix
+                .iter()
+                .find(|c| c.estimator == *e && c.grade == *g)
+            else {
+                continue;
+            };
+            let walked = c.steps == c.requested;
+            let color = match (walked, c.rms_psi_error) {
+                (true, Some(r)) => heat(r),
+                _ => RGBColor(190, 190, 190),
+            };
+            let (x0, y0) = (left + j as i32 * cw, top + i as i32 * ch);
+            area.draw(&Rectangle::new(
+                [(x0 + 2, y0 + 2), (x0 + cw - 2, y0 + ch - 2)],
+                color.filled(),
+            ))?;
+            area.draw(&Text::new(
+                format!("{} of {} steps", c.steps, c.requested),
+                (x0 + 10, y0 + ch / 2 - 20),
+                font.clone(),
+            ))?;
+            let rms = match c.rms_psi_error {
+                Some(r) => format!("RMS e_ψ {r:.1e} rad"),
+                None => "fell before step 3".into(),
+            };
+            area.draw(&Text::new(rms, (x0 + 10, y0 + ch / 2 + 4), font.clone()))?;
+        }
+    }
+    Ok(())
+}
+
+/// `rabbit05`: the sensor matrix as a heat map.
+fn sensor_matrix(d: &RabbitComputed, dir: &Path) -> Result<()> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record([
+        "estimator",
+        "grade",
+        "steps",
+        "requested",
+        "rms_psi_error_rad",
+        "outcome",
+    ])?;
+    for c in &d.matrix {
+        w.write_record([
+            c.estimator.to_string(),
+            c.grade.to_string(),
+            c.steps.to_string(),
+            c.requested.to_string(),
+            c.rms_psi_error
+                .map(crate::output::fmt_num)
+                .unwrap_or_default(),
+            c.outcome.clone(),
+        ])?;
+    }
+    write_atomic(&dir.join("rabbit05.csv"), &w.into_inner()?)?;
+    render(
+        dir,
+        "rabbit05",
+        (1300, 520),
+        |r| matrix_draw(r, d),
+        |r| matrix_draw(r, d),
     )
 }

@@ -298,7 +298,8 @@ pub enum ScenarioError {
     Hzd(#[from] crate::robots::rabbit::hzd::HzdError),
     /// A RABBIT scenario asked to run with an observer no RABBIT estimator implements.
     #[error(
-        "observer `{observer}`: no estimator supports rabbit yet (RABBIT's estimators are issue 16 item 4); its loop runs with --feedback true-state"
+        "observer `{observer}`: not an estimator of rabbit (those are {}); or run its loop with --feedback true-state",
+        crate::observer::rabbit::registry::names().join(", ")
     )]
     NoRabbitEstimator {
         /// The observer asked for.
@@ -648,6 +649,16 @@ pub struct RabbitInitial {
     /// The offset from the fixed point (rad/s for the first five, rad for the last four).
     #[serde(default = "rabbit_initial_offset")]
     pub offset: [f64; 9],
+    /// The estimate's error on what the encoders do not see, `[ψ̂ - ψ, ψ̂̇ - ψ̇]` (rad, rad/s),
+    /// at the initial state; the joints start at their true values. The default is the paper's
+    /// IV.2.1 error (0.105 rad, 0.05 rad/s).
+    #[serde(default = "rabbit_initial_estimate_error")]
+    pub estimate_error: [f64; 2],
+}
+
+/// Section IV.2.1's initial error on the orientation and its rate.
+fn rabbit_initial_estimate_error() -> [f64; 2] {
+    [0.105, 0.05]
 }
 
 /// The built-in perturbation of RABBIT's fixed point, a push off the zero-dynamics manifold
@@ -663,39 +674,12 @@ impl Default for RabbitInitial {
     fn default() -> Self {
         Self {
             offset: rabbit_initial_offset(),
+            estimate_error: rabbit_initial_estimate_error(),
         }
     }
 }
 
-/// Builds a RABBIT estimator from a scenario and an initial estimate (just before an impact).
-pub type BuildRabbitObserver =
-    fn(
-        &RabbitScenario,
-        &crate::robots::rabbit::RabbitState,
-    ) -> Result<Box<dyn StateObserver<crate::robots::rabbit::Rabbit>>, ScenarioError>;
-
-/// An estimator of RABBIT's state, as a scenario builds it: the slot where RABBIT's observers
-/// (issue 16 item 4) plug in. [`RABBIT_OBSERVERS`] lists them; `--observer NAME` on a RABBIT
-/// scenario runs the one of that name.
-#[derive(Clone, Copy)]
-pub struct RabbitObserverEntry {
-    /// Its name, the CLI's `--observer` value (the three-link registry's name of the same
-    /// estimator where there is one).
-    pub name: &'static str,
-    /// Its constructor from the scenario and an initial estimate (just before an impact).
-    pub build: BuildRabbitObserver,
-}
-
-impl std::fmt::Debug for RabbitObserverEntry {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("RabbitObserverEntry")
-            .field("name", &self.name)
-            .finish_non_exhaustive()
-    }
-}
-
-/// Every estimator of RABBIT's state. Empty: none supports RABBIT yet (issue 16 item 4).
-pub static RABBIT_OBSERVERS: &[&RabbitObserverEntry] = &[];
+pub use crate::observer::rabbit::registry::{RABBIT_OBSERVERS, RabbitObserverEntry};
 
 /// RABBIT's feedback path: the true state, or one of [`RABBIT_OBSERVERS`].
 #[derive(Clone, Copy, Debug)]
@@ -760,6 +744,10 @@ pub struct RabbitScenario {
     /// Initial state.
     #[serde(default)]
     pub initial: RabbitInitial,
+    /// RABBIT's estimators' gains (`docs/decisions.md` §28); the EKF's noise comes from
+    /// `simulation.sensor`.
+    #[serde(default)]
+    pub observer: crate::observer::rabbit::registry::RabbitObserverSettings,
 }
 
 /// RABBIT's gait as a scenario stores it: what `biped gait` was asked for and the free Bézier
@@ -867,6 +855,7 @@ impl RabbitScenario {
             controller: ControllerParams::default(),
             simulation: SimConfig::default(),
             initial: RabbitInitial::default(),
+            observer: Default::default(),
         }
     }
 
@@ -892,6 +881,17 @@ impl RabbitScenario {
         self.virtual_constraints()?;
         self.controller.validate()?;
         self.simulation.validate()?;
+        self.observer.validate()?;
+        for (i, v) in self.initial.estimate_error.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(ScenarioError::Model(ModelError::InvalidState {
+                    what: "initial".into(),
+                    field: "estimate_error",
+                    value: *v,
+                    reason: format!("component {i} must be finite"),
+                }));
+            }
+        }
         for (i, v) in self.initial.offset.iter().enumerate() {
             if !v.is_finite() {
                 return Err(ScenarioError::Model(ModelError::InvalidState {
@@ -985,6 +985,18 @@ impl RabbitScenario {
         Ok(Some(robot.state_on_section(&z)))
     }
 
+    /// The initial estimate of the initial state `x0`: the joints' angles and rates as they
+    /// are, `ψ` and `ψ̇` off by `initial.estimate_error`.
+    pub fn initial_estimate(
+        &self,
+        x0: &crate::robots::rabbit::RabbitState,
+    ) -> crate::robots::rabbit::RabbitState {
+        let mut x = *x0;
+        x[9] += self.initial.estimate_error[0];
+        x[4] += self.initial.estimate_error[1];
+        x
+    }
+
     /// The feedback controller on the model and the gait.
     pub fn controller(&self) -> Result<crate::control::rabbit::RabbitController, ScenarioError> {
         let vc = self
@@ -1009,7 +1021,15 @@ impl RabbitScenario {
             RabbitFeedback::TrueState => Feedback::TrueState,
             RabbitFeedback::Observer(e) => {
                 let x0 = self.initial_state()?.ok_or(ScenarioError::NoRabbitGait)?;
-                Feedback::Observer((e.build)(self, &x0)?)
+                let robot = self.robot_model()?;
+                let cx = crate::observer::rabbit::registry::RabbitEstimatorContext {
+                    robot: &robot,
+                    settings: &self.observer,
+                    sensor: &self.simulation.sensor,
+                    sample_rate: self.simulation.sample_rate,
+                    ground_tolerance: self.simulation.ground_tolerance,
+                };
+                Feedback::Observer((e.build)(&cx, &self.initial_estimate(&x0))?)
             }
         };
         Ok(ClosedLoop {
