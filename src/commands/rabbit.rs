@@ -120,24 +120,14 @@ pub fn apply(sc: &RabbitScenario, a: &LoopArgs) -> Result<(RabbitScenario, Rabbi
 
 /// The scenario's loop, or the reason it cannot be built (bad input).
 fn closed_loop(sc: &RabbitScenario, fb: RabbitFeedback) -> Result<ClosedLoop<Rabbit>> {
-    sc.closed_loop(feedback_kind(fb))
+    sc.closed_loop_with(fb)
         .map_err(|e| crate::bad_input(format!("scenario `{}`: {e}", sc.name)))
-}
-
-/// The command line's [`FeedbackKind`] of a RABBIT feedback path.
-fn feedback_kind(fb: RabbitFeedback) -> FeedbackKind {
-    match fb {
-        RabbitFeedback::TrueState => FeedbackKind::TrueState,
-        RabbitFeedback::Observer(e) => {
-            FeedbackKind::parse(e.name).unwrap_or(FeedbackKind::TrueState)
-        }
-    }
 }
 
 /// The scenario's loop for the analyses' workers: building it is deterministic, and every
 /// command has built it once from the same validated scenario before.
 fn loop_of(sc: &RabbitScenario, fb: RabbitFeedback) -> ClosedLoop<Rabbit> {
-    match sc.closed_loop(feedback_kind(fb)) {
+    match sc.closed_loop_with(fb) {
         Ok(lp) => lp,
         Err(e) => unreachable!("a validated scenario failed to build: {e}"),
     }

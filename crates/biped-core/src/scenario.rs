@@ -1004,8 +1004,16 @@ impl RabbitScenario {
         &self,
         kind: FeedbackKind,
     ) -> Result<ClosedLoop<crate::robots::rabbit::Rabbit>, ScenarioError> {
+        self.closed_loop_with(RabbitFeedback::of(kind)?)
+    }
+
+    /// [`Self::closed_loop`] for a RABBIT feedback path.
+    pub fn closed_loop_with(
+        &self,
+        feedback: RabbitFeedback,
+    ) -> Result<ClosedLoop<crate::robots::rabbit::Rabbit>, ScenarioError> {
         self.validate()?;
-        let feedback = match RabbitFeedback::of(kind)? {
+        let feedback = match feedback {
             RabbitFeedback::TrueState => Feedback::TrueState,
             RabbitFeedback::Observer(e) => {
                 let x0 = self.initial_state()?.ok_or(ScenarioError::NoRabbitGait)?;
