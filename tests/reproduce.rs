@@ -10,13 +10,16 @@ use serde_json::Value;
 use std::collections::BTreeMap;
 use std::path::Path;
 
-const FIGURES: [&str; 19] = [
+const FIGURES: [&str; 24] = [
     "fig01", "fig02", "fig03", "fig04", "fig05", "fig06", "fig07", "fig08", "fig09", "fig10",
-    "fig11", "fig12", "fig13", "fig14", "fig15", "fig16", "fig17", "fig18", "fig19",
+    "fig11", "fig12", "fig13", "fig14", "fig15", "fig16", "fig17", "fig18", "fig19", "rabbit01",
+    "rabbit02", "rabbit03", "rabbit04", "rabbit05",
 ];
 
-const OTHER_FILES: [&str; 10] = [
+const OTHER_FILES: [&str; 12] = [
     "fig06_steps.csv",
+    "rabbit02_torques.csv",
+    "rabbit_animation.svg",
     "walk_animation.svg",
     "walk_animation.csv",
     "walk_frames.svg",
@@ -113,6 +116,14 @@ fn check_outputs(dir: &Path) {
         "report.html loads external resources"
     );
     assert!(html.contains("Paper errata"));
+    // RABBIT's section (issue 16): its numbers table, the estimate-based walk, the animation.
+    assert!(
+        html.contains("id=\"rabbit\""),
+        "report.html lacks RABBIT's section"
+    );
+    assert!(html.contains("Without the orientation sensor"));
+    let md_rabbit = std::str::from_utf8(&files["REPORT.md"]).unwrap();
+    assert!(md_rabbit.contains("| λ's fixed point θ̇⁻* (rad/s) |"));
     let md = std::str::from_utf8(&files["REPORT.md"]).unwrap();
     for f in FIGURES {
         assert!(md.contains(&format!("({f}.png)")), "REPORT.md lacks {f}");

@@ -12,8 +12,8 @@ use biped_core::robots::rabbit::hzd::{VirtualConstraints, ZeroDynamics, ZeroDyna
 use biped_core::robots::rabbit::{Rabbit, RabbitState};
 use biped_core::scenario::{FeedbackKind, RabbitFeedback, RabbitScenario};
 use biped_core::simulate::{Recorder, Sample, SensorConfig, StepRecord, VelocitySource};
-use rayon::prelude::*;
 use nalgebra::Vector4;
+use rayon::prelude::*;
 use serde::Serialize;
 
 /// A recorded RABBIT run.
@@ -174,9 +174,8 @@ fn matrix(sc: &RabbitScenario, quick: bool) -> Result<Vec<MatrixCell>> {
                 grade: grades()[g].0,
                 steps: r.steps.len(),
                 requested: r.requested,
-                rms_psi_error: (!errs.is_empty()).then(|| {
-                    (errs.iter().map(|e| e * e).sum::<f64>() / errs.len() as f64).sqrt()
-                }),
+                rms_psi_error: (!errs.is_empty())
+                    .then(|| (errs.iter().map(|e| e * e).sum::<f64>() / errs.len() as f64).sqrt()),
                 outcome: r.outcome,
             })
         })

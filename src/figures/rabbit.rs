@@ -43,7 +43,7 @@ pub const RABBIT_FIGURES: [RabbitFigure; 5] = [
             label: "RABBIT: virtual constraints and torques",
             caption: None,
             reading: "Top: the four actuated joints against the phase s of the virtual stance leg, the Bézier constraints h_d(s) of the optimised gait (black) and the loop's joints in steps 1 (orange), 2 (blue) and the last (dashed green): the feedback brings the outputs to zero within the first step. Bottom: the four torques over the first three steps, the torque bound dotted.",
-            extra_csv: &["rabbit02_torques.csv"],
+            extra_csv: &["rabbit02_torques"],
         },
         render: constraints_and_torques,
     },
@@ -72,7 +72,7 @@ pub const RABBIT_FIGURES: [RabbitFigure; 5] = [
             id: "rabbit05",
             label: "RABBIT: which estimator on which sensors",
             caption: None,
-            reading: "The sensor benchmark on RABBIT: every RABBIT estimator (rows) feeding the controller on each sensor grade of issue 13 (columns; encoders with no tachometer, their rates by Levant's differentiator), the nominal plant, from IV.2.1's error on ψ, ψ̇ at 1 kHz. A cell's colour is the RMS of ψ − ψ̂ at the impacts from the third on (log scale, green small, red large), grey if the loop fell; its text the steps walked and that RMS. One seed; docs/results.md has the 4-seed matrix with friction and model error (cargo run --release -p biped-core --example rabbit_estimators).",
+            reading: "The sensor benchmark on RABBIT: every RABBIT estimator (rows) feeding the controller on each sensor grade of issue 13 (columns; encoders with no tachometer, their rates by Levant's differentiator), the nominal plant, from IV.2.1's error on ψ, ψ̇ at 1 kHz. A cell's colour is the RMS of ψ − ψ̂ at the impacts from the third on (log scale: green at 1e-6 rad or less, yellow near 3e-4, red at 1e-1 or more), grey if the loop fell; its text the steps walked and that RMS. One seed; docs/results.md has the 4-seed matrix with friction and model error (cargo run --release -p biped-core --example rabbit_estimators).",
             extra_csv: &[],
         },
         render: sensor_matrix,
@@ -271,9 +271,19 @@ fn walk(d: &RabbitComputed, dir: &Path) -> Result<()> {
         anyhow::bail!("RABBIT's estimate-based walk recorded no samples");
     }
     let at = |s: &biped_core::simulate::Sample<RabbitState, nalgebra::Vector4<f64>>, est: bool| {
-        Stick5::of(&m, if est { &s.x_hat } else { &s.x }, offset(&off_e, s.step))
+        Stick5::of(
+            &m,
+            if est { &s.x_hat } else { &s.x },
+            offset(&off_e, s.step),
+        )
     };
-    let names = ["stance shin", "stance thigh", "swing thigh", "swing shin", "torso"];
+    let names = [
+        "stance shin",
+        "stance thigh",
+        "swing thigh",
+        "swing shin",
+        "torso",
+    ];
     let colors = ["#1f77b4", "#1f77b4", "#17becf", "#17becf", "#3c3c3c"];
     let mut tracks = Vec::new();
     for est in [false, true] {
@@ -453,10 +463,10 @@ fn constraints_and_torques(d: &RabbitComputed, dir: &Path) -> Result<()> {
         &[
             "t_s",
             "step",
-            "torque_hip1_Nm",
-            "torque_hip2_Nm",
-            "torque_knee1_Nm",
-            "torque_knee2_Nm",
+            "torque_hip1_N_m",
+            "torque_hip2_N_m",
+            "torque_knee1_N_m",
+            "torque_knee2_N_m",
         ],
         d.walk.samples.iter().filter(|s| s.step <= 3).map(|s| {
             vec![
@@ -551,9 +561,9 @@ fn lambda(d: &RabbitComputed, dir: &Path) -> Result<()> {
     write_csv(
         &dir.join("rabbit03.csv"),
         &[
-            "thetadot_minus_rad_s",
-            "loop_next_rad_s",
-            "zero_dynamics_next_rad_s",
+            "thetadot_minus_rad_per_s",
+            "loop_next_rad_per_s",
+            "zero_dynamics_next_rad_per_s",
         ],
         d.lambda
             .points
@@ -654,8 +664,8 @@ fn convergence(d: &RabbitComputed, dir: &Path) -> Result<()> {
             "step",
             "period_s",
             "step_length_m",
-            "thetadot_minus_rad_s",
-            "distance_to_loop_fixed_point_rad_s",
+            "thetadot_minus_rad_per_s",
+            "distance_to_loop_fixed_point_rad_per_s",
         ],
         d.walk.steps.iter().map(|s| {
             vec![
@@ -676,11 +686,27 @@ fn convergence(d: &RabbitComputed, dir: &Path) -> Result<()> {
     )
 }
 
-/// Colour of an RMS error on a log scale from 1e-12 (green) to 1e-1 rad (red).
+/// Colour of an RMS error on a log scale: green at 1e-6 rad or less, yellow at 1e-3.5, red at
+/// 1e-1 rad or more.
 fn heat(rms: f64) -> RGBColor {
-    let u = ((rms.max(1e-12).log10() + 12.0) / 11.0).clamp(0.0, 1.0);
-    let mix = |a: u8, b: u8| (a as f64 + (b as f64 - a as f64) * u).round() as u8;
-    RGBColor(mix(120, 214), mix(200, 60), mix(120, 50))
+    let u = ((rms.max(1e-12).log10() + 6.0) / 5.0).clamp(0.0, 1.0);
+    let lerp = |a: (f64, f64, f64), b: (f64, f64, f64), t: f64| {
+        RGBColor(
+            (a.0 + (b.0 - a.0) * t).round() as u8,
+            (a.1 + (b.1 - a.1) * t).round() as u8,
+            (a.2 + (b.2 - a.2) * t).round() as u8,
+        )
+    };
+    let (green, yellow, red) = (
+        (120.0, 200.0, 120.0),
+        (245.0, 220.0, 110.0),
+        (214.0, 80.0, 60.0),
+    );
+    if u < 0.5 {
+        lerp(green, yellow, 2.0 * u)
+    } else {
+        lerp(yellow, red, 2.0 * u - 1.0)
+    }
 }
 
 fn matrix_draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &RabbitComputed) -> Result<()>
@@ -691,7 +717,10 @@ where
         root,
         "RABBIT: each estimator on each sensor grade (nominal plant, 1 kHz, one seed)",
     )?;
-    let grades: Vec<&str> = crate::computed::rabbit::grades().iter().map(|g| g.0).collect();
+    let grades: Vec<&str> = crate::computed::rabbit::grades()
+        .iter()
+        .map(|g| g.0)
+        .collect();
     let estimators: Vec<&str> = biped_core::scenario::RABBIT_OBSERVERS
         .iter()
         .map(|e| e.name)
@@ -715,11 +744,7 @@ where
             font.clone(),
         ))?;
         for (j, g) in grades.iter().enumerate() {
-            let Some(c) = d
-                .matrix
-                .iter()
-                .find(|c| c.estimator == *e && c.grade == *g)
-            else {
+            let Some(c) = d.matrix.iter().find(|c| c.estimator == *e && c.grade == *g) else {
                 continue;
             };
             let walked = c.steps == c.requested;

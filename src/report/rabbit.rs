@@ -28,7 +28,7 @@ fn intro(r: &RabbitComputed) -> String {
         "| quantity | hybrid zero dynamics | closed loop (10 kHz, true state) |\n|---|---|---|\n\
          | step period (s) | {:.6} | {} |\n| step length (m) | {:.6} | {} |\n| speed (m/s) | {:.6} | {} |\n\
          | λ's fixed point θ̇⁻* (rad/s) | {:.7} | {} |\n| λ's slope | δ² = {:.5} | {} |\n\
-         | return map (9 coordinates): spectral radius | | {:.5} ({}) |\n\n",
+         | return map: spectral radius | δ² (one coordinate, θ̇⁻) | {:.5} (9 coordinates; {}) |\n\n",
         o.period,
         last.map(|s| format!("{:.6} (step {})", s.duration, s.index))
             .unwrap_or_else(|| "-".into()),
@@ -56,14 +56,53 @@ fn intro(r: &RabbitComputed) -> String {
         },
     ));
     m.push_str(&format!(
-        "The true-state loop from the built-in push ({} of {} steps walked, {}) converges to the gait; \
+        "The true-state loop from the built-in push walks {} of {} steps{} and converges to the gait; \
          the two fixed points differ by the zero-order hold's error. The finite-time feedback zeroes the outputs within a step, \
-         so the return map's spectrum is the zero dynamics' δ² and values at rounding level (`biped return-map --scenario rabbit`).\n\n",
+         so the return map's spectrum is the zero dynamics' δ² and {} more of modulus at most {:.0e}, the finite differences' noise (`biped return-map --scenario rabbit`).\n\n",
         w.steps.len(),
         w.requested,
-        w.outcome
+        if w.walked {
+            String::new()
+        } else {
+            format!(" ({})", w.outcome)
+        },
+        r.return_map.eigenvalues.len().saturating_sub(1),
+        second_modulus(&r.return_map),
+    ));
+    let e = &r.walk_estimated;
+    m.push_str(&format!(
+        "**Without the orientation sensor.** Fed by the {} at 1 kHz, started {:.3} rad and {:.2} rad/s off on the torso (section IV.2.1's error), the loop walks {} of {} steps{}{}. \
+         The heat map below runs every RABBIT estimator (`biped simulate --scenario rabbit --observer NAME`: {}) on every sensor grade; \
+         on the nominal plant the EKFs and the high-gain observer walk on every encoder grade, observer 1 only on ideal sensors. \
+         `docs/results.md` (RABBIT's estimators) has the four-seed matrix with joint friction and model error, where no estimator removes the bias.\n\n",
+        e.label,
+        r.scenario.initial.estimate_error[0],
+        r.scenario.initial.estimate_error[1],
+        e.steps.len(),
+        e.requested,
+        if e.walked {
+            String::new()
+        } else {
+            format!(" ({})", e.outcome)
+        },
+        e.steps
+            .last()
+            .map(|s| format!(", e_ψ = {:+.1e} rad at the last impact", s.psi_error_at_impact))
+            .unwrap_or_default(),
+        biped_core::scenario::RABBIT_OBSERVERS
+            .iter()
+            .map(|o| o.name)
+            .collect::<Vec<_>>()
+            .join(", "),
     ));
     m
+}
+
+/// The second largest eigenvalue modulus of a return map (0 for fewer than two).
+fn second_modulus(m: &biped_core::analysis::poincare::ReturnMap) -> f64 {
+    let mut v: Vec<f64> = m.eigenvalues.iter().map(|c| c.re.hypot(c.im)).collect();
+    v.sort_by(|a, b| b.total_cmp(a));
+    v.get(1).copied().unwrap_or(0.0)
 }
 
 /// The section in `report.html`.
@@ -75,7 +114,7 @@ pub fn html(dir: &Path, r: &RabbitComputed, figures: &[&FigureDoc]) -> Result<St
     }
     let anim = read(dir, "rabbit_animation.svg")?;
     h.push_str(&format!(
-        "<h3>Animation: RABBIT's first three steps</h3>\n<p>Files: <a href=\"rabbit_animation.svg\">rabbit_animation.svg</a> (SMIL, plays in a browser), data of the stick figures in <a href=\"rabbit01.csv\">rabbit01.csv</a>.</p>\n<p><img alt=\"RABBIT animation\" src=\"data:image/svg+xml;base64,{}\"></p>\n",
+        "<h3>Animation: RABBIT's first three steps on the EKF's estimate</h3>\n<p>True robot solid, the robot drawn from the estimate dashed orange. Files: <a href=\"rabbit_animation.svg\">rabbit_animation.svg</a> (SMIL, plays in a browser).</p>\n<p><img alt=\"RABBIT animation\" src=\"data:image/svg+xml;base64,{}\"></p>\n",
         base64(&anim)
     ));
     Ok(h)
@@ -88,6 +127,6 @@ pub fn md(r: &RabbitComputed, figures: &[&FigureDoc]) -> String {
     for f in figures {
         m.push_str(&figure_md(f));
     }
-    m.push_str("### Animation: RABBIT's first three steps\n\n[rabbit_animation.svg](rabbit_animation.svg) (animated SVG; open it in a browser).\n\n");
+    m.push_str("### Animation: RABBIT's first three steps on the EKF's estimate\n\nTrue robot solid, the robot drawn from the estimate dashed: [rabbit_animation.svg](rabbit_animation.svg) (animated SVG; open it in a browser).\n\n");
     m
 }

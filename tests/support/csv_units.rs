@@ -18,11 +18,13 @@ pub const UNIT_SUFFIXES: [&str; 9] = [
 /// Columns without a unit: counts, indices, booleans (0/1), names, dimensionless numbers (the
 /// return map's eigenvalues, the benchmark's relative model error), and `det` of trajectory.csv
 /// (the observability determinant of whichever map the observer uses, s⁻³ or s⁻⁴:
-/// dimensionless by convention).
-pub const UNITLESS: [&str; 25] = [
+/// dimensionless by convention), and RABBIT's phase variable `s` (0 to 1 along a step).
+pub const UNITLESS: [&str; 27] = [
     "step",
     "steps",
     "steps_completed",
+    "requested",
+    "phase",
     "steps_to_cycle",
     "median_steps",
     "walks",
