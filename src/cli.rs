@@ -227,7 +227,7 @@ pub struct ScenarioShowArgs {
 pub struct ScenarioArgs {
     /// A built-in scenario: paper-smo (section IV.2.1), paper-step-by-step (IV.3.2),
     /// compass-gait (Drake's passive walker) or rabbit (the five-link RABBIT: its feedback
-    /// controller on the true state; no estimator supports it yet).
+    /// controller on the true state or on an estimate: smo, high-gain, ekf, ekf-geometry).
     #[arg(long, conflicts_with = "config")]
     pub scenario: Option<String>,
     /// A scenario file (TOML, see scenarios/).

@@ -1,9 +1,9 @@
 //! The commands that walk RABBIT (issue 16 item 3): `simulate`, `return-map`, `poincare` and
 //! `basin`, on the closed loop of its feedback controller
-//! ([`biped_core::control::rabbit::RabbitController`]) holding the scenario's gait. No
-//! estimator supports RABBIT yet, so the loop feeds back the true state, and `--observer` is
-//! refused by name; RABBIT's estimators plug into [`biped_core::scenario::RABBIT_OBSERVERS`]
-//! and are then selected by `--observer` here unchanged ([`RabbitFeedback::of`]).
+//! ([`biped_core::control::rabbit::RabbitController`]) holding the scenario's gait.
+//! `simulate` feeds it the true state or the estimate of one of
+//! [`biped_core::scenario::RABBIT_OBSERVERS`] (`--observer NAME`, [`RabbitFeedback::of`]); the
+//! analyses run on the true state and refuse an estimator by name.
 
 use crate::cli::{BasinArgs, FeedbackArg, LoopArgs, PoincareArgs, ReturnMapArgs, SimulateArgs};
 use crate::fingerprint::{Provenance, RunRecord};

@@ -716,7 +716,7 @@ impl RabbitFeedback {
 /// A scenario of RABBIT, the five-link biped (`robot = "rabbit"` in its file): its model, a
 /// gait (impact-invariant virtual constraints found by `biped gait`), the feedback controller's
 /// gains ([`crate::control::rabbit::RabbitController`]), the loop's settings and the initial
-/// state. No estimator supports RABBIT yet: its loop feeds back the true state. Any key may be
+/// state and estimate, and the estimators' gains (`[observer.*]`, [`RABBIT_OBSERVERS`]). Any key may be
 /// omitted: a missing top-level key takes the value of [`RabbitScenario::rabbit`] (the name is
 /// then `"custom"`), a missing key inside a table its default (FROST's value in `[model]`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

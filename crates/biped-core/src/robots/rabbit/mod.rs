@@ -32,8 +32,9 @@
 //! optimisation over them. The feedback that holds the constraints, the paper's finite-time
 //! decoupling law on RABBIT's four outputs, is [`crate::control::rabbit::RabbitController`]
 //! (issue 16 item 3); [`crate::scenario::RabbitScenario::closed_loop`] joins them in a
-//! [`crate::simulate::ClosedLoop`], and the CLI runs `simulate`, `return-map`, `poincare` and
-//! `basin` on it with true-state feedback (no estimator supports RABBIT yet).
+//! [`crate::simulate::ClosedLoop`], fed by the true state or by one of RABBIT's estimators
+//! ([`crate::observer::rabbit`], issue 16 item 4); the CLI runs `simulate` on either, and
+//! `return-map`, `poincare` and `basin` on the true state.
 
 pub mod gait;
 pub mod hzd;
