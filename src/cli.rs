@@ -138,6 +138,10 @@ impl std::fmt::Debug for Progress {
 /// `biped benchmark`.
 #[derive(Args, Debug)]
 pub struct BenchmarkArgs {
+    /// The robot: three-link (the paper's biped, the default) or rabbit (RABBIT's estimators:
+    /// 5 sensor grades × 2 frictions × 2 model errors × 4 seeds, 60 steps at 1 kHz).
+    #[arg(long, value_name = "ROBOT", default_value = "three-link")]
+    pub robot: String,
     /// A reduced matrix (ideal and the three encoder grades, 0 and 0.5 N·m, 2 seeds, 20 steps):
     /// seconds instead of minutes.
     #[arg(long)]

@@ -396,3 +396,63 @@ fn every_rabbit_estimator_feeds_the_loop_and_the_ekf_walks_on_encoders() {
     let e = v["steps"][5]["psi_error_at_impact"].as_f64().unwrap();
     assert!(e.abs() < 1e-2, "e_psi at the sixth impact {e}");
 }
+
+#[test]
+fn benchmark_ranks_rabbit_s_estimators_on_its_sensors() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("bench");
+    let (v, _) = run_json(
+        dir.path(),
+        &[
+            "benchmark",
+            "--robot",
+            "rabbit",
+            "--quick",
+            "--json",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    );
+    let cells = v["cells"].as_array().unwrap();
+    assert_eq!(cells.len(), 4 * 5, "every estimator on every grade");
+    let cell = |e: &str, g: &str| {
+        cells
+            .iter()
+            .find(|c| c["estimator"] == e && c["grade"] == g)
+            .unwrap_or_else(|| panic!("no cell {e} {g}"))
+    };
+    // Issue 13's goal 1 on RABBIT: no tachometer, 4096 counts and noise, the EKFs walk with
+    // θ̇⁻ within 1e-2 rad/s of the true-state cycle.
+    for e in ["ekf", "ekf-geometry"] {
+        for g in [
+            "16384 counts",
+            "4096 counts",
+            "1024 counts",
+            "4096 + 1e-5 rad",
+        ] {
+            let c = cell(e, g);
+            assert_eq!(c["walks"], 1, "{e} {g}: {c}");
+            assert!(
+                c["max_cycle_offset"].as_f64().unwrap() < 1e-2,
+                "{e} {g}: {c}"
+            );
+        }
+    }
+    // Observer 1 needs exact rates: it walks on ideal sensors and falls on encoders.
+    assert_eq!(cell("smo", "ideal")["walks"], 1);
+    assert_eq!(cell("smo", "4096 counts")["walks"], 0);
+    assert!(cell("smo", "4096 counts")["first_failure"].is_string());
+    let csv = std::fs::read_to_string(out.join("rabbit-benchmark.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 20);
+    assert!(out.join("rabbit-benchmark.json").exists());
+    refused(
+        dir.path(),
+        &["benchmark", "--robot", "kangaroo"],
+        &["--robot kangaroo", "three-link and rabbit"],
+    );
+    refused(
+        dir.path(),
+        &["benchmark", "--robot", "rabbit", "--resume"],
+        &["--resume", "not sharded or checkpointed"],
+    );
+}

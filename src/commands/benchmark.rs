@@ -232,6 +232,15 @@ fn cost(m: &Matrix) -> Vec<Cost> {
 
 /// `biped benchmark`: the sensor benchmark's matrix, its outputs.
 pub fn run(a: &BenchmarkArgs) -> Result<()> {
+    match a.robot.as_str() {
+        "three-link" => {}
+        "rabbit" => return super::rabbit::benchmark(a),
+        r => {
+            return Err(crate::bad_input(format!(
+                "--robot {r}: the benchmark has the robots three-link and rabbit"
+            )));
+        }
+    }
     let m = matrix_of(a.quick);
     let name = if a.quick { "quick" } else { "full" };
     let shard = match &a.shard {

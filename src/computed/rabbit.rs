@@ -7,13 +7,14 @@
 
 use anyhow::{Context, Result};
 use biped_core::analysis::poincare::{LambdaMap, ReturnMap, lambda_map_with};
+pub use biped_core::observer::rabbit::benchmark::grades;
+use biped_core::observer::rabbit::benchmark::{RabbitCell, RabbitMatrix, run_matrix};
 use biped_core::robots::Robot;
 use biped_core::robots::rabbit::hzd::{VirtualConstraints, ZeroDynamics, ZeroDynamicsOrbit};
 use biped_core::robots::rabbit::{Rabbit, RabbitState};
 use biped_core::scenario::{FeedbackKind, RabbitFeedback, RabbitScenario};
-use biped_core::simulate::{Recorder, Sample, SensorConfig, StepRecord, VelocitySource};
+use biped_core::simulate::{Recorder, Sample, StepRecord};
 use nalgebra::Vector4;
-use rayon::prelude::*;
 use serde::Serialize;
 
 /// A recorded RABBIT run.
@@ -76,43 +77,10 @@ pub struct RabbitComputed {
     pub return_map: ReturnMap,
     /// The loop fed by the EKF on encoders ([`ESTIMATED_GRADE`]), at 1 kHz.
     pub walk_estimated: RabbitRun,
-    /// Every RABBIT estimator on every sensor grade of [`grades`], nominal plant.
-    pub matrix: Vec<MatrixCell>,
-}
-
-/// One run of the sensor matrix.
-#[derive(Clone, Debug, Serialize)]
-pub struct MatrixCell {
-    /// The estimator's registry name.
-    pub estimator: &'static str,
-    /// The sensor grade's name.
-    pub grade: &'static str,
-    /// Steps walked.
-    pub steps: usize,
-    /// Steps asked for.
-    pub requested: usize,
-    /// RMS of `ψ - ψ̂` at the impacts from the third on (rad); `None` before the third.
-    pub rms_psi_error: Option<f64>,
-    /// How the run ended, in words.
-    pub outcome: String,
-}
-
-/// The sensor grades of the matrix: the sensors issue's (issue 13), with no tachometer on the
-/// encoders (velocities by Levant's differentiator).
-pub fn grades() -> [(&'static str, SensorConfig); 5] {
-    let enc = |c: u64, noise: f64| SensorConfig {
-        encoder_counts: Some(c),
-        noise_std: noise,
-        velocities: VelocitySource::Differentiated,
-        ..Default::default()
-    };
-    [
-        ("ideal", SensorConfig::default()),
-        ("16384 counts", enc(16384, 0.0)),
-        ("4096 counts", enc(4096, 0.0)),
-        ("1024 counts", enc(1024, 0.0)),
-        ("4096 + 1e-5 rad", enc(4096, 1e-5)),
-    ]
+    /// Every RABBIT estimator on every sensor grade of [`grades`], nominal plant, one seed.
+    pub matrix: Vec<RabbitCell>,
+    /// The steps of each of its runs.
+    pub matrix_steps: usize,
 }
 
 /// The grade of the estimate-based walk: issue 13's goal-1 sensor.
@@ -150,36 +118,6 @@ fn with_sensor(sc: &RabbitScenario, grade: usize) -> RabbitScenario {
 /// Steps of each run of the matrix.
 fn matrix_steps(quick: bool) -> usize {
     if quick { 6 } else { 20 }
-}
-
-fn matrix(sc: &RabbitScenario, quick: bool) -> Result<Vec<MatrixCell>> {
-    let cells: Vec<(&'static str, usize)> = biped_core::scenario::RABBIT_OBSERVERS
-        .iter()
-        .flat_map(|e| (0..grades().len()).map(move |g| (e.name, g)))
-        .collect();
-    cells
-        .par_iter()
-        .map(|&(name, g)| {
-            let kind = FeedbackKind::parse(name)
-                .with_context(|| format!("RABBIT's estimator `{name}` has no three-link name"))?;
-            let r = run(&with_sensor(sc, g), kind, name, matrix_steps(quick))?;
-            let errs: Vec<f64> = r
-                .steps
-                .iter()
-                .filter(|s| s.index >= 3)
-                .map(|s| s.psi_error_at_impact)
-                .collect();
-            Ok(MatrixCell {
-                estimator: name,
-                grade: grades()[g].0,
-                steps: r.steps.len(),
-                requested: r.requested,
-                rms_psi_error: (!errs.is_empty())
-                    .then(|| (errs.iter().map(|e| e * e).sum::<f64>() / errs.len() as f64).sqrt()),
-                outcome: r.outcome,
-            })
-        })
-        .collect()
 }
 
 fn run(sc: &RabbitScenario, kind: FeedbackKind, label: &str, steps: usize) -> Result<RabbitRun> {
@@ -270,7 +208,7 @@ pub fn compute(quick: bool) -> Result<RabbitComputed> {
                 3,
             )
         },
-        || matrix(&sc, quick),
+        || run_matrix(&sc, &RabbitMatrix::nominal(matrix_steps(quick))),
     );
     let lambda_zero_dynamics = grid
         .iter()
@@ -288,6 +226,7 @@ pub fn compute(quick: bool) -> Result<RabbitComputed> {
         return_map: return_map?,
         walk_estimated: walk_estimated?,
         matrix: matrix?,
+        matrix_steps: matrix_steps(quick),
         scenario: sc,
     })
 }

@@ -72,7 +72,7 @@ pub const RABBIT_FIGURES: [RabbitFigure; 5] = [
             id: "rabbit05",
             label: "RABBIT: which estimator on which sensors",
             caption: None,
-            reading: "The sensor benchmark on RABBIT: every RABBIT estimator (rows) feeding the controller on each sensor grade of issue 13 (columns; encoders with no tachometer, their rates by Levant's differentiator), the nominal plant, from IV.2.1's error on ψ, ψ̇ at 1 kHz. A cell's colour is the RMS of ψ − ψ̂ at the impacts from the third on (log scale: green at 1e-6 rad or less, yellow near 3e-4, red at 1e-1 or more), grey if the loop fell; its text the steps walked and that RMS. One seed; docs/results.md has the 4-seed matrix with friction and model error (cargo run --release -p biped-core --example rabbit_estimators).",
+            reading: "The sensor benchmark on RABBIT: every RABBIT estimator (rows) feeding the controller on each sensor grade of issue 13 (columns; encoders with no tachometer, their rates by Levant's differentiator), the nominal plant, from the gait's fixed point with IV.2.1's error on ψ, ψ̇ at 1 kHz (biped benchmark --robot rabbit --quick runs this matrix). A cell's colour is the RMS of ψ − ψ̂ at the impacts from the third on (log scale: green at 1e-6 rad or less, yellow near 3e-4, red at 1e-1 or more), grey if the loop fell; its text the steps walked and that RMS. One seed; docs/results.md has the 4-seed matrix with friction and model error (cargo run --release -p biped-core --example rabbit_estimators).",
             extra_csv: &[],
         },
         render: sensor_matrix,
@@ -747,7 +747,7 @@ where
             let Some(c) = d.matrix.iter().find(|c| c.estimator == *e && c.grade == *g) else {
                 continue;
             };
-            let walked = c.steps == c.requested;
+            let walked = c.walks as u64 == c.seeds;
             let color = match (walked, c.rms_psi_error) {
                 (true, Some(r)) => heat(r),
                 _ => RGBColor(190, 190, 190),
@@ -758,7 +758,7 @@ where
                 color.filled(),
             ))?;
             area.draw(&Text::new(
-                format!("{} of {} steps", c.steps, c.requested),
+                format!("{} of {} steps", c.median_steps, d.matrix_steps),
                 (x0 + 10, y0 + ch / 2 - 20),
                 font.clone(),
             ))?;
@@ -787,12 +787,12 @@ fn sensor_matrix(d: &RabbitComputed, dir: &Path) -> Result<()> {
         w.write_record([
             c.estimator.to_string(),
             c.grade.to_string(),
-            c.steps.to_string(),
-            c.requested.to_string(),
+            crate::output::fmt_num(c.median_steps),
+            d.matrix_steps.to_string(),
             c.rms_psi_error
                 .map(crate::output::fmt_num)
                 .unwrap_or_default(),
-            c.outcome.clone(),
+            c.first_failure.clone().unwrap_or_else(|| "walking".into()),
         ])?;
     }
     write_atomic(&dir.join("rabbit05.csv"), &w.into_inner()?)?;

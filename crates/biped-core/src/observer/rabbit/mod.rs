@@ -17,6 +17,7 @@
 //! [`super::ekf`], the sensor's noise model ([`super::ekf::MeasurementNoise`]), the twisting
 //! gain and the implicit sign of [`super::common`].
 
+pub mod benchmark;
 pub mod ekf;
 pub mod geometry;
 pub mod high_gain;
