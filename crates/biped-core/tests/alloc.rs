@@ -232,3 +232,22 @@ fn rabbits_estimators_allocate_nothing_per_sample() {
         );
     }
 }
+
+#[test]
+fn rabbits_controller_allocates_nothing_per_sample() {
+    // The virtual constraints' Bézier evaluation kept its de Casteljau array on the heap (two
+    // allocations a sample) until it moved to the stack.
+    use biped_core::control::Controller;
+    use biped_core::scenario::RabbitScenario;
+    let sc = RabbitScenario::rabbit();
+    let x0 = sc.initial_state().unwrap().unwrap();
+    let mut lp = sc.closed_loop(FeedbackKind::TrueState).unwrap();
+    let mut rec = Recorder::new(1);
+    lp.run(&x0, 1, &mut rec);
+    let states: Vec<_> = rec.samples.iter().map(|s| s.x).collect();
+    assert!(states.len() > 100);
+    let mut ctl = sc.controller().unwrap();
+    let (n, ok) = allocations(|| states.iter().all(|x| ctl.torque(x).is_ok()));
+    assert!(ok, "the feedback failed on the recorded step");
+    assert_eq!(n, 0, "{n} allocations in {} samples", states.len());
+}

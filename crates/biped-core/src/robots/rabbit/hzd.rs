@@ -101,9 +101,26 @@ impl<const D: usize> Bezier<D> {
         self.coefficients.len() - 1
     }
 
-    /// `b(s)` by de Casteljau's algorithm (stable, exact at the ends), over any scalar.
+    /// `b(s)` by de Casteljau's algorithm (stable, exact at the ends), over any scalar. Up to
+    /// degree 15 the work array is on the stack: the feedback evaluates the constraints twice
+    /// a sample, and the loop allocates nothing per sample (`tests/alloc.rs`).
     pub fn eval<T: Scalar>(&self, s: T) -> SVector<T, D> {
-        let mut b: Vec<SVector<T, D>> = self.coefficients.iter().map(|a| a.map(T::c)).collect();
+        const STACK: usize = 16;
+        let n = self.coefficients.len();
+        if n <= STACK {
+            let mut b = [SVector::<T, D>::from_element(T::zero()); STACK];
+            for (bi, a) in b.iter_mut().zip(&self.coefficients) {
+                *bi = a.map(T::c);
+            }
+            Self::de_casteljau(&mut b[..n], s)
+        } else {
+            let mut b: Vec<SVector<T, D>> = self.coefficients.iter().map(|a| a.map(T::c)).collect();
+            Self::de_casteljau(&mut b, s)
+        }
+    }
+
+    /// De Casteljau's recursion on the control points `b`, in place; returns `b(s)`.
+    fn de_casteljau<T: Scalar>(b: &mut [SVector<T, D>], s: T) -> SVector<T, D> {
         let one_minus = T::one() - s;
         for level in (1..b.len()).rev() {
             for i in 0..level {
