@@ -152,22 +152,11 @@ const STICK5_COLUMNS: [&str; 12] = [
     "head_z_m",
 ];
 
-/// The stance foot's position at each step: the step lengths of the steps before, summed.
 fn offsets(run: &RabbitRun) -> Vec<f64> {
-    let mut o = vec![0.0];
-    for r in &run.steps {
-        o.push(o.last().copied().unwrap_or(0.0) + r.step_length);
-    }
-    o
+    super::robot::step_offsets(&run.steps)
 }
 
-fn offset(offsets: &[f64], step: usize) -> f64 {
-    offsets
-        .get(step.saturating_sub(1))
-        .or(offsets.last())
-        .copied()
-        .unwrap_or(0.0)
-}
+use super::robot::offset_of as offset;
 
 /// Samples of `run` in its first `steps` steps, one every `dt` seconds.
 fn frames(

@@ -79,14 +79,22 @@ pub fn stick(model: &BipedModel, x: &[f64], offset: f64) -> Stick {
 
 /// Position of the stance foot at each step: the accumulated step lengths of the steps before.
 fn offsets(run: &Run) -> Vec<f64> {
+    step_offsets(&run.steps)
+}
+
+/// [`offsets`] of any robot's step records.
+pub(crate) fn step_offsets<S: biped_core::robots::OdeState>(
+    steps: &[biped_core::simulate::StepRecord<S>],
+) -> Vec<f64> {
     let mut o = vec![0.0];
-    for r in &run.steps {
+    for r in steps {
         o.push(o.last().copied().unwrap_or(0.0) + r.step_length);
     }
     o
 }
 
-fn offset_of(offsets: &[f64], step: usize) -> f64 {
+/// The stance foot's position in step `step` (from 1), from [`step_offsets`].
+pub(crate) fn offset_of(offsets: &[f64], step: usize) -> f64 {
     offsets
         .get(step.saturating_sub(1))
         .or(offsets.last())
