@@ -72,7 +72,7 @@ pub const RABBIT_FIGURES: [RabbitFigure; 5] = [
             id: "rabbit05",
             label: "RABBIT: which estimator on which sensors",
             caption: None,
-            reading: "The sensor benchmark on RABBIT: every RABBIT estimator (rows) feeding the controller on each sensor grade of issue 13 (columns; encoders with no tachometer, their rates by Levant's differentiator), the nominal plant, from the gait's fixed point with IV.2.1's error on ψ, ψ̇ at 1 kHz (biped benchmark --robot rabbit --quick runs this matrix). A cell's colour is the RMS of ψ − ψ̂ at the impacts from the third on (log scale: green at 1e-6 rad or less, yellow near 3e-4, red at 1e-1 or more), grey if the loop fell; its text the steps walked and that RMS. One seed; docs/results.md has the 4-seed matrix with friction and model error (cargo run --release -p biped-core --example rabbit_estimators).",
+            reading: "The sensor benchmark on RABBIT: every RABBIT estimator (rows) feeding the controller on each sensor grade of issue 13 (columns; encoders with no tachometer, their rates by Levant's differentiator), the nominal plant, from the gait's fixed point with IV.2.1's error on ψ, ψ̇ at 1 kHz (biped benchmark --robot rabbit --quick runs this matrix with 20 steps). A cell's colour is the RMS of ψ − ψ̂ at the impacts from the third on (log scale: green at 1e-6 rad or less, yellow near 3e-4, red at 1e-1 or more), grey if the loop fell; its text the steps walked and that RMS. One seed; docs/results.md has the 4-seed matrix with friction and model error (cargo run --release -p biped-core --example rabbit_estimators).",
             extra_csv: &[],
         },
         render: sensor_matrix,
@@ -183,11 +183,7 @@ fn model(d: &RabbitComputed) -> Result<RabbitModel> {
     Ok(d.scenario.robot_model()?.model().clone())
 }
 
-fn walk_draw<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    d: &RabbitComputed,
-    sticks: &[Stick5],
-) -> Result<()>
+fn walk_draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, sticks: &[Stick5]) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
@@ -208,7 +204,6 @@ where
         [(xr.start, zr.start), (xr.end, 0.0)],
         RGBColor(235, 225, 205).filled(),
     )))?;
-    let _ = d;
     for s in sticks {
         let l = s.links();
         for (i, seg) in l.iter().enumerate() {
@@ -248,8 +243,8 @@ fn walk(d: &RabbitComputed, dir: &Path) -> Result<()> {
         dir,
         "rabbit01",
         style::WIDE,
-        |r| walk_draw(r, d, &sticks),
-        |r| walk_draw(r, d, &sticks),
+        |r| walk_draw(r, &sticks),
+        |r| walk_draw(r, &sticks),
     )?;
     // The animation: the estimate-based walk's three steps every 10 ms, played four times
     // slower, the robot drawn from the estimate dashed over the true one.

@@ -72,8 +72,8 @@ fn intro(r: &RabbitComputed) -> String {
     let e = &r.walk_estimated;
     m.push_str(&format!(
         "**Without the orientation sensor.** Fed by the {} at 1 kHz, started {:.3} rad and {:.2} rad/s off on the torso (section IV.2.1's error), the loop walks {} of {} steps{}{}. \
-         The heat map below runs every RABBIT estimator (`biped simulate --scenario rabbit --observer NAME`: {}) on every sensor grade; \
-         on the nominal plant the EKFs and the high-gain observer walk on every encoder grade, observer 1 only on ideal sensors. \
+         The heat map below runs every RABBIT estimator (`biped simulate --scenario rabbit --observer NAME`: {}) on every sensor grade of the nominal plant; \
+         in this run each walked on: {}. \
          `docs/results.md` (RABBIT's estimators) has the four-seed matrix with joint friction and model error, where no estimator removes the bias.\n\n",
         e.label,
         r.scenario.initial.estimate_error[0],
@@ -94,8 +94,32 @@ fn intro(r: &RabbitComputed) -> String {
             .map(|o| o.name)
             .collect::<Vec<_>>()
             .join(", "),
+        walked_grades(r),
     ));
     m
+}
+
+/// Per estimator, the sensor grades on which the heat map's loop walked every step (from the
+/// run, not typed in).
+fn walked_grades(r: &RabbitComputed) -> String {
+    biped_core::scenario::RABBIT_OBSERVERS
+        .iter()
+        .map(|o| {
+            let g: Vec<&str> = r
+                .matrix
+                .iter()
+                .filter(|c| c.estimator == o.name && c.walks as u64 == c.seeds)
+                .map(|c| c.grade)
+                .collect();
+            let g = if g.is_empty() {
+                "none".to_string()
+            } else {
+                g.join(", ")
+            };
+            format!("{} ({g})", o.name)
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
 }
 
 /// The second largest eigenvalue modulus of a return map (0 for fewer than two).
