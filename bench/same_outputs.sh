@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# Runs the same commands with two biped binaries and says whether their JSON outputs are
-# identical byte for byte, and if not, the largest difference between numbers (issue 14: every
-# speed change keeps the answers to 1e-12).
+# Runs the same commands with two biped binaries and says whether their JSON outputs and exit
+# codes are identical byte for byte, and if not, the largest difference between numbers (issue
+# 14: every speed change keeps the answers to 1e-12); then `reproduce --quick` with each, and a
+# `diff -r` of the two results directories (issue 22: every refactoring keeps every output of
+# every robot).
 #
 # Usage: bench/same_outputs.sh BEFORE_BINARY AFTER_BINARY
 set -euo pipefail
@@ -23,14 +25,35 @@ CMDS=(
     "simulate --scenario compass-gait --steps 20 --json"
     "poincare --scenario paper-smo --points 8 --json"
     "basin --scenario paper-smo --grid 2x2x3 --max-steps 6 --json"
+    "return-map --scenario paper-smo --json"
+    "inspect --q=-2.8798,-2.3562,-0.5236 --qdot=-1.5,1.5,0 --json"
+    "benchmark --quick --json"
+    # Drake's passive compass gait (issue 22: every robot through the gate).
+    "return-map --scenario compass-gait --json"
+    "basin --scenario compass-gait --grid 3x3 --json"
+    "inspect --scenario compass-gait --q=0.3,-0.2 --qdot=1.5,1.8 --json"
+    # RABBIT: the true state and each of its estimators on 4096-count encoders.
+    "simulate --scenario rabbit --feedback true-state --steps 6 --json"
+    "simulate --scenario rabbit --observer smo --encoder-counts 4096 --steps 4 --json"
+    "simulate --scenario rabbit --observer high-gain --encoder-counts 4096 --steps 4 --json"
+    "simulate --scenario rabbit --observer ekf --encoder-counts 4096 --steps 4 --json"
+    "simulate --scenario rabbit --observer ekf-geometry --guard contact --encoder-counts 4096 --steps 4 --json"
+    "return-map --scenario rabbit --json"
+    "poincare --scenario rabbit --from -2.5 --to -0.5 --points 5 --json"
+    "basin --scenario rabbit --grid 1x2x2 --max-steps 8 --json"
+    "inspect --scenario rabbit --q=2.9416,3.5916,-0.02,-0.0854,-0.1 --qdot=-1.2,0.8,0,0.3,0 --json"
+    "benchmark --robot rabbit --quick --json"
 )
 status=0
 for c in "${CMDS[@]}"; do
     # shellcheck disable=SC2086
-    "$A" $c >"$WORK/a.json" 2>/dev/null || true
+    rc_a=0; "$A" $c >"$WORK/a.json" 2>/dev/null || rc_a=$?
     # shellcheck disable=SC2086
-    "$B" $c >"$WORK/b.json" 2>/dev/null || true
-    if cmp -s "$WORK/a.json" "$WORK/b.json"; then
+    rc_b=0; "$B" $c >"$WORK/b.json" 2>/dev/null || rc_b=$?
+    if [[ $rc_a != "$rc_b" ]]; then
+        echo "DIFFERENT  $c: exit code $rc_a vs $rc_b"
+        status=1
+    elif cmp -s "$WORK/a.json" "$WORK/b.json"; then
         echo "identical  $c"
     else
         python3 - "$WORK/a.json" "$WORK/b.json" "$c" <<'EOF' || status=1
@@ -58,4 +81,13 @@ sys.exit(0 if worst[0] <= 1e-12 else 1)
 EOF
     fi
 done
+"$A" reproduce --quick --out "$WORK/ra" >/dev/null 2>&1 || { echo "reproduce --quick failed with $A"; status=1; }
+"$B" reproduce --quick --out "$WORK/rb" >/dev/null 2>&1 || { echo "reproduce --quick failed with $B"; status=1; }
+if diff -r "$WORK/ra" "$WORK/rb" >"$WORK/reproduce.diff"; then
+    echo "identical  reproduce --quick (diff -r of $(find "$WORK/ra" -type f | wc -l) files)"
+else
+    echo "DIFFERENT  reproduce --quick:"
+    head -40 "$WORK/reproduce.diff"
+    status=1
+fi
 exit $status

@@ -4,8 +4,8 @@
 // help is built from the registry) have none on purpose, so that `--help` stays as it is.
 #![allow(missing_docs)]
 
-use biped_core::observer::registry::{self, ObserverEntry};
-use biped_core::scenario::FeedbackKind;
+use biped_core::observer::registry::{EstimatorSettings, FeedbackPath, unknown_estimator};
+use biped_core::scenario::{ObserverSettings, RabbitObserverSettings};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
@@ -252,45 +252,51 @@ pub enum FeedbackArg {
     Estimate,
 }
 
-/// Observer choice: a name from the observer registry (`biped_core::observer::registry`), or
-/// `none` for true-state feedback.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct ObserverArg(pub Option<&'static ObserverEntry>);
+/// Observer choice: an estimator's name, resolved against the scenario's robot's estimators
+/// once the scenario is loaded ([`ObserverArg::feedback`]), or `none` for true-state feedback.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ObserverArg(pub Option<String>);
 
 impl ObserverArg {
-    /// The feedback path it selects.
-    pub fn feedback(self) -> FeedbackKind {
-        match self.0 {
-            Some(e) => FeedbackKind::Observer(e),
-            None => FeedbackKind::TrueState,
+    /// The feedback path it selects on the robot whose estimators' settings are `E`: a name
+    /// that is not one of the robot's estimators is refused by name, with the robot's list.
+    pub fn feedback<E: EstimatorSettings>(&self) -> anyhow::Result<FeedbackPath<E>> {
+        match &self.0 {
+            None => Ok(FeedbackPath::TrueState),
+            Some(name) => FeedbackPath::<E>::parse(name)
+                .filter(|p| *p != FeedbackPath::TrueState)
+                .ok_or_else(|| {
+                    crate::bad_input(unknown_estimator::<E>(&format!("--observer `{name}`")))
+                }),
         }
     }
 }
 
-/// Parses `--observer`: a registered observer's name or `none`.
+/// Parses `--observer`: any name (checked against the robot's estimators once the scenario is
+/// loaded) or `none`.
 pub fn parse_observer(s: &str) -> Result<ObserverArg, String> {
-    if s == "none" {
-        return Ok(ObserverArg(None));
-    }
-    registry::find(s)
-        .map(|e| ObserverArg(Some(e)))
-        .ok_or_else(|| {
-            format!(
-                "unknown observer (registered: {}, or none for true-state feedback)",
-                registry::names().join(", ")
-            )
-        })
+    Ok(ObserverArg((s != "none").then(|| s.to_string())))
 }
 
-/// The help line of `--observer`, from the registry.
+/// The help line of `--observer`, from the robots' estimator lists.
 pub fn observer_help(default: &str) -> String {
-    let list: Vec<String> = registry::OBSERVERS
-        .iter()
-        .map(|e| format!("{} ({}; {})", e.name, e.label, e.measures.describe()))
-        .collect();
+    fn list<E: EstimatorSettings>(detail: bool) -> String {
+        let names: Vec<String> = E::estimators()
+            .iter()
+            .map(|e| {
+                if detail {
+                    format!("{} ({}; {})", e.name, e.label, e.measures.describe())
+                } else {
+                    e.name.to_string()
+                }
+            })
+            .collect();
+        format!("{}: {}", E::ROBOT, names.join(", "))
+    }
     format!(
-        "Observer of the loop: {}, or none (true-state feedback). Default: {default}",
-        list.join(", ")
+        "Observer of the loop, one of the scenario's robot's estimators ({}; {}), or none (true-state feedback). Default: {default}",
+        list::<ObserverSettings>(true),
+        list::<RabbitObserverSettings>(false)
     )
 }
 

@@ -7,6 +7,7 @@ use crate::cli::{
     ScenarioArgs, SingularityArg, VelocitiesArg,
 };
 use anyhow::Result;
+use biped_core::observer::registry::{EstimatorSettings, FeedbackPath};
 use biped_core::observer::{Discretization, Singularity};
 use biped_core::robots::three_link::State;
 use biped_core::scenario::{CompassGaitScenario, FeedbackKind, RabbitScenario, Scenario};
@@ -22,16 +23,7 @@ pub fn builtin_names() -> Vec<&'static str> {
     v
 }
 
-/// A scenario of any registered robot.
-#[derive(Debug, Clone)]
-pub enum AnyScenario {
-    /// The paper's three-link biped.
-    ThreeLink(Box<Scenario>),
-    /// The passive compass gait.
-    CompassGait(Box<CompassGaitScenario>),
-    /// RABBIT, the five-link biped (model, gait, feedback controller, estimators).
-    Rabbit(Box<RabbitScenario>),
-}
+pub use biped_core::prepared::AnyScenario;
 
 /// The refusal of a command RABBIT does not have (the three-link biped's observability maps and
 /// sensor benchmark): a bad-input error naming the scenario, the command and what RABBIT has.
@@ -39,7 +31,7 @@ pub fn refuse_rabbit(sc: &RabbitScenario, command: &str) -> anyhow::Error {
     bad_input(format!(
         "scenario `{}`: `{command}` is not implemented for rabbit: RABBIT has inspect, scenario, gait, simulate (true state or --observer {}), and return-map, poincare and basin on the true state",
         sc.name,
-        biped_core::observer::rabbit::registry::names().join(", ")
+        <biped_core::scenario::RabbitObserverSettings as EstimatorSettings>::names().join(", ")
     ))
 }
 
@@ -403,16 +395,26 @@ pub fn apply_simulation(sim: &mut biped_core::simulate::SimConfig, a: &LoopArgs)
     Ok(())
 }
 
-/// The feedback path `--feedback` and `--observer` ask for (`default` when neither does).
-pub fn feedback_of(a: &LoopArgs, default: FeedbackKind) -> Result<FeedbackKind> {
-    Ok(match (a.feedback, a.observer) {
+/// The feedback path `--feedback` and `--observer` ask for on the robot whose estimators'
+/// settings are `E` (`default` when neither does); `--observer` names one of that robot's
+/// estimators.
+pub fn feedback_of<E: EstimatorSettings>(
+    a: &LoopArgs,
+    default: FeedbackPath<E>,
+) -> Result<FeedbackPath<E>> {
+    Ok(match (a.feedback, &a.observer) {
         (Some(FeedbackArg::TrueState), Some(ObserverArg(Some(_)))) => {
             return Err(bad_input(
                 "--feedback true-state and --observer contradict each other (true-state feedback uses no observer)",
             ));
         }
-        (Some(FeedbackArg::TrueState), _) => FeedbackKind::TrueState,
-        (_, Some(o)) => o.feedback(),
+        (Some(FeedbackArg::Estimate), Some(ObserverArg(None))) => {
+            return Err(bad_input(
+                "--feedback estimate and --observer none contradict each other (no observer, no estimate to feed back)",
+            ));
+        }
+        (Some(FeedbackArg::TrueState), _) => FeedbackPath::TrueState,
+        (_, Some(o)) => o.feedback::<E>()?,
         (_, None) => default,
     })
 }

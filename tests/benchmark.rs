@@ -65,7 +65,7 @@ fn the_benchmark_is_byte_identical_across_threads_and_shards() {
     // Issue 12, item 11: every column names its unit (tests/csv_units.rs).
     csv_units::check_header("benchmark.csv", &cells);
     csv_units::check_header("benchmark-runs.csv", std::str::from_utf8(&one[2]).unwrap());
-    for e in biped_core::observer::registry::names() {
+    for e in <biped_core::scenario::ObserverSettings as biped_core::observer::registry::EstimatorSettings>::names() {
         assert!(
             cells.lines().any(|l| l.starts_with(&format!("{e},"))),
             "{e}\n{cells}"
@@ -99,7 +99,7 @@ fn the_real_robot_command_works_for_every_registered_estimator_and_the_true_stat
         "4",
         "--json",
     ];
-    for name in biped_core::observer::registry::names() {
+    for name in <biped_core::scenario::ObserverSettings as biped_core::observer::registry::EstimatorSettings>::names() {
         let mut args = vec![
             "simulate",
             "--observer",

@@ -503,10 +503,12 @@ fn bad_cases() -> Vec<Case> {
         bad_args(
             "unknown --observer",
             &["--observer", "kalman"],
-            // The registry's names, so that a registered observer does not change the case.
+            // Resolved against the scenario's robot's estimators (the paper's three-link biped by
+            // default), whose names come from its registry, so that a registered observer does
+            // not change the case.
             &format!(
-                "error: invalid value 'kalman' for '--observer <OBSERVER>': unknown observer (registered: {}, or none for true-state feedback)",
-                biped_core::observer::registry::names().join(", ")
+                "error: --observer `kalman`: not an estimator of three-link (those are {}; or none for true-state feedback)",
+                <biped_core::scenario::ObserverSettings as biped_core::observer::registry::EstimatorSettings>::names().join(", ")
             ),
         ),
         case(

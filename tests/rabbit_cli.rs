@@ -147,7 +147,7 @@ fn rabbit_refuses_an_observer_it_lacks_and_bad_settings_by_name() {
         ],
         &[
             "--observer `step-by-step`",
-            "not an estimator of rabbit (those are smo, high-gain, ekf, ekf-geometry)",
+            "not an estimator of rabbit (those are smo, high-gain, ekf, ekf-geometry; or none for true-state feedback)",
         ],
     );
     refused(

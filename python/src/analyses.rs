@@ -8,6 +8,7 @@ use crate::user::{PyObserver, Raised};
 use biped::cli::{Command, Progress};
 use biped::config::{self, AnyScenario};
 use biped_core::analysis::basin::{self as core_basin, BasinGrid, WalkedPoint};
+use biped_core::prepared::RobotScenario;
 use biped_core::simulate::{Feedback, StartAt};
 use pyo3::IntoPyObjectExt;
 use pyo3::prelude::*;
@@ -344,12 +345,20 @@ fn user_basin(
         }
         let mut grid = BasinGrid::paper(n[0], n[1], n[2]);
         grid.max_steps = a.max_steps;
-        sc.closed_loop(kind)
+        let p = sc
+            .prepare(kind)
             .map_err(|e| biped::bad_input(format!("scenario `{}`: {e}", sc.name)))?;
-        Ok((kind, grid))
+        if p.controller().zero_dynamics_point(-1.0).is_none() {
+            return Err(biped::bad_input(format!(
+                "scenario `{}`: the controller `{}` defines no zero dynamics (the basin starts on them, eq. 30)",
+                sc.name,
+                p.controller().name()
+            )));
+        }
+        Ok((p, grid))
     })
     .map_err(crate::to_py_err)?;
-    let (kind, grid) = prepared;
+    let (prepared, grid) = prepared;
     let factory = factory.clone_ref(py);
     let progress = a.progress.clone();
     let total = grid.len();
@@ -359,10 +368,7 @@ fn user_basin(
             crate::guarded(|| {
                 let x0 = sc.initial_estimate().to_vector();
                 let make = || {
-                    let mut lp = match sc.closed_loop(kind) {
-                        Ok(lp) => lp,
-                        Err(e) => unreachable!("a validated scenario failed to build: {e}"),
-                    };
+                    let mut lp = prepared.closed_loop();
                     let obs = Python::attach(|py| match factory.call0(py) {
                         Ok(o) => PyObserver::new(py, o, x0, raised.clone()),
                         Err(e) => {
@@ -380,7 +386,11 @@ fn user_basin(
                 let indices: Vec<usize> = (0..grid.len()).collect();
                 let start = |i: usize| {
                     let (psi, dpsi, theta) = grid.point(sc.gait.psi_d, i);
-                    let est = biped_core::control::zero_dynamics_point(&sc.gait, theta).to_vector();
+                    // The controller's zero dynamics (eq. 30), checked to exist above.
+                    let est = prepared
+                        .controller()
+                        .zero_dynamics_point(theta)
+                        .unwrap_or_else(biped_core::robots::three_link::StateVector::zeros);
                     let err = biped_core::analysis::poincare::orientation_error((
                         psi - sc.gait.psi_d,
                         dpsi,
@@ -475,7 +485,7 @@ pub fn benchmark(py: Python<'_>, quick: bool) -> PyResult<Py<PyAny>> {
 #[pyfunction]
 pub fn observers(py: Python<'_>) -> PyResult<Py<PyAny>> {
     let l = PyList::empty(py);
-    for e in biped_core::observer::registry::OBSERVERS {
+    for e in biped_core::scenario::OBSERVERS {
         let d = PyDict::new(py);
         d.set_item("name", e.name)?;
         d.set_item("label", e.label)?;

@@ -309,9 +309,9 @@ pub(crate) fn observer_flags(
         ));
     }
     if a.observer.is_none() && sc.feedback == biped_core::scenario::FeedbackKind::TrueState {
-        a.observer = Some(biped::cli::ObserverArg(
-            biped_core::observer::registry::OBSERVERS.first().copied(),
-        ));
+        a.observer = Some(biped::cli::ObserverArg(Some(
+            biped_core::scenario::OBSERVERS[0].name.to_string(),
+        )));
     }
     Ok(())
 }
@@ -504,10 +504,9 @@ fn rabbit_run(
     let done = py
         .detach(|| {
             crate::guarded(|| {
-                let mut p = rabbit::prepare(sc, &a.run)?;
+                let p = rabbit::prepare(sc, &a.run)?;
                 let mut rec = Recorder::new(record_every);
-                let x0 = p.x0;
-                let summary = p.lp.run(&x0, steps, &mut rec);
+                let summary = p.run(steps, &mut rec);
                 let recent = &rec.steps[rec.steps.len().saturating_sub(3)..];
                 let report = rabbit::report(
                     &p,
@@ -560,10 +559,10 @@ fn compass_run(
         .detach(|| {
             crate::guarded(|| {
                 let sc = compass::apply(sc, &a.run)?;
-                let mut lp = compass::closed_loop(&sc)?;
-                let robot = sc.robot_model()?;
+                let p = compass::prepared(&sc)?;
+                let robot = p.model.clone();
                 let mut rec = Recorder::new(record_every);
-                let summary = compass::walk_into(&mut lp, &sc, steps, &mut rec);
+                let summary = p.run(steps, &mut rec);
                 let fingerprint = compass::provenance(
                     "simulate",
                     &serde_json::json!({"steps": steps, "record_every": record_every}),

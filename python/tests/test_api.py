@@ -144,7 +144,7 @@ def test_simulate_options_are_checked_with_the_cli_messages():
         (dict(friction=-1), "--friction -1: must be a finite number >= 0"),
         (dict(friction="abc"), "invalid value 'abc' for '--friction <NM>'"),
         (dict(bogus=1), "unexpected argument '--bogus'"),
-        (dict(observer="nope"), "unknown observer (registered: smo, "),
+        (dict(observer="nope"), "--observer `nope`: not an estimator of three-link (those are smo, "),
         (dict(feedback="true-state", noise=1e-3), "--noise: no effect with true-state feedback"),
         (dict(ground_tolerance=0.01), "--ground-tolerance 0.01: only the contact guard"),
         (dict(steps=0), "--steps 0: must be >= 1"),

@@ -259,7 +259,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     let mut cases = Vec::new();
     // True-state feedback, then every registered observer.
     let kinds = std::iter::once(FeedbackKind::TrueState).chain(
-        biped_core::observer::OBSERVERS
+        biped_core::scenario::OBSERVERS
             .iter()
             .map(|e| FeedbackKind::Observer(e)),
     );

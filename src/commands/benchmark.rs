@@ -211,7 +211,7 @@ fn cost(m: &Matrix) -> Vec<Cost> {
     m.estimators
         .iter()
         .filter_map(|&name| {
-            let entry = biped_core::observer::registry::find(name)?;
+            let entry = <biped_core::scenario::ObserverSettings as biped_core::observer::registry::EstimatorSettings>::find(name)?;
             let mut sc = benchmark::Matrix::run(m, 0).scenario();
             sc.simulation.sensor = benchmark::GRADES[0].sensor(0);
             let mut lp = sc

@@ -9,11 +9,13 @@ use crate::record::{RunRecorder, Steps, TrajectoryWriter};
 use anyhow::Result;
 use biped_core::analysis::basin::{settled_since, walk_points};
 use biped_core::analysis::poincare::{ReturnMap, return_map_with};
+use biped_core::observer::registry::FeedbackPath;
+use biped_core::prepared::{Prepared, RobotScenario};
 use biped_core::robots::Robot;
 use biped_core::robots::compass_gait::{CompassGait, CompassState};
 use biped_core::scenario::CompassGaitScenario;
 use biped_core::simulate::{
-    ClosedLoop, LimitCycle, Outcome, Recorder, RunSummary, Sample, SimHooks, StartAt, StepRecord,
+    LimitCycle, Outcome, Recorder, RunSummary, Sample, StartAt, StepRecord,
 };
 use nalgebra::SVector;
 use serde::Serialize;
@@ -27,7 +29,10 @@ type Torque = SVector<f64, 0>;
 fn refuse_loop_options(a: &LoopArgs) -> Result<()> {
     let mut given = Vec::new();
     let checks: [(&str, bool); 14] = [
-        ("--observer", a.observer.is_some_and(|o| o.0.is_some())),
+        (
+            "--observer",
+            a.observer.as_ref().is_some_and(|o| o.0.is_some()),
+        ),
         ("--velocities", a.velocities.is_some()),
         ("--differentiator", a.differentiator.is_some()),
         ("--contact", a.contact.is_some()),
@@ -106,42 +111,22 @@ pub fn provenance(
     )?))
 }
 
-/// The scenario's loop, or the reason it cannot be built (bad input).
-pub fn closed_loop(sc: &CompassGaitScenario) -> Result<ClosedLoop<CompassGait>> {
-    sc.closed_loop()
+/// The scenario prepared for a run ([`RobotScenario::prepare`]), or the reason it cannot run
+/// (bad input).
+pub fn prepared(sc: &CompassGaitScenario) -> Result<Prepared<CompassGaitScenario>> {
+    sc.prepare(FeedbackPath::TrueState)
         .map_err(|e| crate::bad_input(format!("scenario `{}`: {e}", sc.name)))
-}
-
-/// Walks `steps` steps from the scenario's initial state into `hooks`.
-pub fn walk_into(
-    lp: &mut ClosedLoop<CompassGait>,
-    sc: &CompassGaitScenario,
-    steps: usize,
-    hooks: &mut dyn SimHooks<CompassState, Torque>,
-) -> RunSummary<CompassState> {
-    let x0 = sc.initial_state();
-    lp.run_at(sc.initial.at, &x0, &x0, steps, hooks)
 }
 
 /// Walks `steps` steps from the scenario's initial state, keeping the step records (the
 /// analyses' short walks; `simulate` streams instead).
 fn walk(
-    sc: &CompassGaitScenario,
+    p: &Prepared<CompassGaitScenario>,
     steps: usize,
-) -> Result<(RunSummary<CompassState>, Recorder<CompassState, Torque>)> {
-    let mut lp = closed_loop(sc)?;
+) -> (RunSummary<CompassState>, Recorder<CompassState, Torque>) {
     let mut rec = Recorder::new(0);
-    let s = walk_into(&mut lp, sc, steps, &mut rec);
-    Ok((s, rec))
-}
-
-/// The scenario's loop, for the analyses' workers: building it is deterministic, and `walk` has
-/// already built it once from the same validated scenario.
-fn loop_of(sc: &CompassGaitScenario) -> ClosedLoop<CompassGait> {
-    match sc.closed_loop() {
-        Ok(lp) => lp,
-        Err(e) => unreachable!("a validated scenario failed to build: {e}"),
-    }
+    let s = p.run(steps, &mut rec);
+    (s, rec)
 }
 
 /// The period-one cycle of a walk, with its pre-impact state.
@@ -214,8 +199,8 @@ fn trajectory_row(robot: &CompassGait, s: &Sample<CompassState, Torque>) -> Vec<
 /// `biped simulate` on the compass gait.
 pub fn simulate(sc: &CompassGaitScenario, a: &SimulateArgs) -> Result<()> {
     let sc = apply(sc, &a.run)?;
-    let mut lp = closed_loop(&sc)?;
-    let robot = sc.robot_model()?;
+    let p = prepared(&sc)?;
+    let robot = p.model.clone();
     // Streamed and spooled as the three-link biped's run (`commands::simulate`).
     let mut rec = RunRecorder::new(a.steps, a.out.as_deref());
     if let Some(dir) = &a.out {
@@ -226,7 +211,7 @@ pub fn simulate(sc: &CompassGaitScenario, a: &SimulateArgs) -> Result<()> {
             Box::new(|s| trajectory_row(&robot, s)),
         )?);
     }
-    let summary = walk_into(&mut lp, &sc, a.steps, &mut rec);
+    let summary = p.run(a.steps, &mut rec);
     let steps = rec.finish()?;
     let report = Report {
         scenario: &sc.name,
@@ -320,11 +305,12 @@ pub fn return_map(sc: &CompassGaitScenario, a: &ReturnMapArgs) -> Result<()> {
 }
 
 fn compass_return_map(sc: &CompassGaitScenario) -> Result<ReturnMap> {
-    let (_, rec) = walk(sc, 60)?;
+    let p = prepared(sc)?;
+    let (_, rec) = walk(&p, 60);
     let Some(last) = rec.steps.last() else {
         anyhow::bail!("the compass gait did not walk a step from the scenario's initial state");
     };
-    let make = || loop_of(sc);
+    let make = || p.closed_loop();
     Ok(return_map_with(&make, &last.x_minus))
 }
 
@@ -400,8 +386,9 @@ pub fn basin(sc: &CompassGaitScenario, a: &BasinArgs) -> Result<()> {
             a.max_steps
         )));
     }
-    let robot = sc.robot_model()?;
-    let (_, rec) = walk(sc, 60)?;
+    let p = prepared(sc)?;
+    let robot = p.model.clone();
+    let (_, rec) = walk(&p, 60);
     let cycle = cycle_of(&robot, &rec.steps).ok_or_else(|| {
         anyhow::anyhow!("the scenario's walk does not settle on a period-one cycle")
     })?;
@@ -419,7 +406,7 @@ pub fn basin(sc: &CompassGaitScenario, a: &BasinArgs) -> Result<()> {
         );
         (x, x)
     };
-    let make = || loop_of(sc);
+    let make = || p.closed_loop();
     // Each point starts in the swing phase, just after an impact.
     let walked = walk_points(
         &make,
@@ -520,14 +507,14 @@ mod tests {
     #[test]
     fn the_streamed_compass_trajectory_is_the_kept_one_byte_for_byte() {
         let sc = CompassGaitScenario::drake();
-        let robot = sc.robot_model().unwrap();
-        let mut lp = closed_loop(&sc).unwrap();
+        let p = prepared(&sc).unwrap();
+        let robot = p.model.clone();
         // 300 steps: more step records than the spool keeps in memory.
         crate::record::assert_streamed_equals_kept(
             &[3, 10],
             &TRAJECTORY_HEADER,
             &|s| trajectory_row(&robot, s),
-            &mut |hooks| walk_into(&mut lp, &sc, 300, hooks).steps_completed,
+            &mut |hooks| p.run(300, hooks).steps_completed,
         );
     }
 }

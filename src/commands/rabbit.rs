@@ -2,7 +2,7 @@
 //! `basin`, on the closed loop of its feedback controller
 //! ([`biped_core::control::rabbit::RabbitController`]) holding the scenario's gait.
 //! `simulate` feeds it the true state or the estimate of one of
-//! [`biped_core::scenario::RABBIT_OBSERVERS`] (`--observer NAME`, [`RabbitFeedback::of`]); the
+//! [`biped_core::scenario::RABBIT_OBSERVERS`] (`--observer NAME`, resolved against that list); the
 //! analyses run on the true state and refuse an estimator by name.
 
 use crate::cli::{BasinArgs, FeedbackArg, LoopArgs, PoincareArgs, ReturnMapArgs, SimulateArgs};
@@ -12,12 +12,11 @@ use crate::record::{RunRecorder, TrajectoryWriter};
 use anyhow::Result;
 use biped_core::analysis::basin::{settled_since, walk_points};
 use biped_core::analysis::poincare::{LambdaMap, ReturnMap, lambda_map_with, return_map_with};
+use biped_core::prepared::{Prepared, RobotScenario};
 use biped_core::robots::Robot;
 use biped_core::robots::rabbit::{Rabbit, RabbitState, STATE_NAMES};
-use biped_core::scenario::{FeedbackKind, RabbitFeedback, RabbitScenario};
-use biped_core::simulate::{
-    ClosedLoop, LimitCycle, Outcome, Recorder, Sample, StartAt, StepRecord,
-};
+use biped_core::scenario::{RabbitDerived, RabbitFeedback, RabbitScenario};
+use biped_core::simulate::{LimitCycle, Outcome, Recorder, Sample, StartAt, StepRecord};
 use nalgebra::Vector4;
 use serde::Serialize;
 
@@ -42,14 +41,13 @@ pub fn apply(sc: &RabbitScenario, a: &LoopArgs) -> Result<(RabbitScenario, Rabbi
         return Err(crate::bad_input(format!(
             "--feedback estimate: scenario `{}` names no estimator; choose one with --observer ({})",
             sc.name,
-            biped_core::observer::rabbit::registry::names().join(", ")
+            <biped_core::scenario::RabbitObserverSettings as biped_core::observer::registry::EstimatorSettings>::names().join(", ")
         )));
     }
-    let kind = crate::config::feedback_of(a, FeedbackKind::TrueState)?;
-    if kind == FeedbackKind::TrueState {
+    let feedback = crate::config::feedback_of(a, RabbitFeedback::TrueState)?;
+    if feedback == RabbitFeedback::TrueState {
         crate::config::refuse_sensor_options(a, false)?;
     }
-    let feedback = RabbitFeedback::of(kind).map_err(|e| crate::bad_input(format!("--{e}")))?;
     let mut sc = sc.clone();
     crate::config::apply_simulation(&mut sc.simulation, a)?;
     crate::config::validate_rabbit(&sc, &format!("scenario `{}`", sc.name))?;
@@ -79,26 +77,11 @@ fn apply_true_state(
     Ok((sc, fb))
 }
 
-/// The scenario's loop, or the reason it cannot be built (bad input).
-fn closed_loop(sc: &RabbitScenario, fb: RabbitFeedback) -> Result<ClosedLoop<Rabbit>> {
-    sc.closed_loop_with(fb)
+/// The scenario prepared for a run on `fb` ([`RobotScenario::prepare`]), or the reason it
+/// cannot run (bad input).
+pub fn prepared(sc: &RabbitScenario, fb: RabbitFeedback) -> Result<Prepared<RabbitScenario>> {
+    sc.prepare(fb)
         .map_err(|e| crate::bad_input(format!("scenario `{}`: {e}", sc.name)))
-}
-
-/// The scenario's loop for the analyses' workers: building it is deterministic, and every
-/// command has built it once from the same validated scenario before.
-fn loop_of(sc: &RabbitScenario, fb: RabbitFeedback) -> ClosedLoop<Rabbit> {
-    match sc.closed_loop_with(fb) {
-        Ok(lp) => lp,
-        Err(e) => unreachable!("a validated scenario failed to build: {e}"),
-    }
-}
-
-/// A state the scenario has by construction (it has a gait: [`apply`] checked).
-fn initial_state(sc: &RabbitScenario) -> Result<RabbitState> {
-    sc.initial_state()
-        .map_err(|e| crate::bad_input(format!("scenario `{}`: {e}", sc.name)))?
-        .ok_or_else(|| crate::bad_input(format!("scenario `{}`: [gait] is missing", sc.name)))
 }
 
 /// The periodic orbit of the gait's hybrid zero dynamics, the reference the loop is compared
@@ -117,19 +100,19 @@ pub struct OrbitReference {
     pub slope: f64,
 }
 
-fn orbit_reference(sc: &RabbitScenario) -> Result<OrbitReference> {
-    let (zd, orbit) = sc
-        .zero_dynamics()
-        .map_err(|e| crate::bad_input(format!("scenario `{}`: {e}", sc.name)))?
-        .ok_or_else(|| crate::bad_input(format!("scenario `{}`: [gait] is missing", sc.name)))?;
-    let robot = sc.robot_model()?;
-    Ok(OrbitReference {
+fn orbit_reference(p: &Prepared<RabbitScenario>) -> OrbitReference {
+    let RabbitDerived {
+        zero_dynamics: zd,
+        orbit,
+        ..
+    } = &p.derived;
+    OrbitReference {
         period_s: orbit.period,
         step_length_m: orbit.step_length,
         speed_m_per_s: orbit.speed,
-        thetadot_minus_rad_per_s: robot.stance_leg_rate(&zd.pre_impact_state(&orbit)),
+        thetadot_minus_rad_per_s: p.model.stance_leg_rate(&zd.pre_impact_state(orbit)),
         slope: orbit.slope,
-    })
+    }
 }
 
 fn provenance(
@@ -223,36 +206,15 @@ fn trajectory_row(robot: &Rabbit, s: &Sample<RabbitState, Vector4<f64>>) -> Vec<
     r
 }
 
-/// What a RABBIT run needs, from its scenario and loop options: the scenario as run, the
-/// feedback path, the loop, the initial state (before an impact).
-#[derive(Debug)]
-pub struct Prepared {
-    /// The scenario with the loop options applied.
-    pub scenario: RabbitScenario,
-    /// The feedback path.
-    pub feedback: RabbitFeedback,
-    /// The closed loop.
-    pub lp: ClosedLoop<Rabbit>,
-    /// The initial state.
-    pub x0: RabbitState,
-}
-
-/// Applies the loop options and builds the loop (every refusal a bad input).
-pub fn prepare(sc: &RabbitScenario, a: &LoopArgs) -> Result<Prepared> {
+/// Applies the loop options and prepares the run (every refusal a bad input).
+pub fn prepare(sc: &RabbitScenario, a: &LoopArgs) -> Result<Prepared<RabbitScenario>> {
     let (scenario, feedback) = apply(sc, a)?;
-    let lp = closed_loop(&scenario, feedback)?;
-    let x0 = initial_state(&scenario)?;
-    Ok(Prepared {
-        scenario,
-        feedback,
-        lp,
-        x0,
-    })
+    prepared(&scenario, feedback)
 }
 
 /// The report of a finished run, `records` its step records in order.
 pub fn report<'a, T: Serialize>(
-    p: &'a Prepared,
+    p: &'a Prepared<RabbitScenario>,
     summary: &'a biped_core::simulate::RunSummary<RabbitState>,
     steps: &'a T,
     records: impl Iterator<Item = Result<StepRecord<RabbitState>>>,
@@ -294,7 +256,7 @@ pub fn report<'a, T: Serialize>(
         gait,
         overall,
         limit_cycle: LimitCycle::detect(recent, 1e-6),
-        zero_dynamics_orbit: orbit_reference(sc)?,
+        zero_dynamics_orbit: orbit_reference(p),
         initial_state: p.x0.as_slice().to_vec(),
         final_state: summary.final_state.as_slice().to_vec(),
         fingerprint: provenance(
@@ -309,8 +271,8 @@ pub fn report<'a, T: Serialize>(
 
 /// `biped simulate` on RABBIT.
 pub fn simulate(sc: &RabbitScenario, a: &SimulateArgs) -> Result<()> {
-    let mut p = prepare(sc, &a.run)?;
-    let robot = p.scenario.robot_model()?;
+    let p = prepare(sc, &a.run)?;
+    let robot = p.model.clone();
     let header = trajectory_header();
     let header: Vec<&str> = header.iter().map(String::as_str).collect();
     let mut rec = RunRecorder::new(a.steps, a.out.as_deref());
@@ -322,8 +284,7 @@ pub fn simulate(sc: &RabbitScenario, a: &SimulateArgs) -> Result<()> {
             Box::new(|s| trajectory_row(&robot, s)),
         )?);
     }
-    let x0 = p.x0;
-    let summary = p.lp.run(&x0, a.steps, &mut rec);
+    let summary = p.run(a.steps, &mut rec);
     let steps = rec.finish()?;
     let report = report(
         &p,
@@ -409,19 +370,17 @@ const WARMUP_STEPS: usize = 40;
 /// The full return map of RABBIT's loop at its fixed point (section coordinates
 /// `[δ̇1, δ̇2, κ̇1, κ̇2, ψ̇, δ1, δ2, κ1, ψ]`, 9: the swing knee is fixed by the guard), from the
 /// end of a 40-step walk.
-pub fn rabbit_return_map(sc: &RabbitScenario, fb: RabbitFeedback) -> Result<ReturnMap> {
-    let mut lp = closed_loop(sc, fb)?;
+pub fn rabbit_return_map(p: &Prepared<RabbitScenario>) -> Result<ReturnMap> {
     let mut rec = Recorder::<RabbitState, Vector4<f64>>::new(0);
-    let x0 = initial_state(sc)?;
-    let s = lp.run(&x0, WARMUP_STEPS, &mut rec);
+    let s = p.run(WARMUP_STEPS, &mut rec);
     let Some(last) = rec.steps.last() else {
         anyhow::bail!(
             "scenario `{}`: the walk from the initial state ends before its first impact: {}",
-            sc.name,
+            p.scenario.name,
             s.outcome.describe()
         );
     };
-    let make = || loop_of(sc, fb);
+    let make = || p.closed_loop();
     Ok(return_map_with(&make, &last.x_minus))
 }
 
@@ -429,7 +388,7 @@ pub fn rabbit_return_map(sc: &RabbitScenario, fb: RabbitFeedback) -> Result<Retu
 pub fn return_map(sc: &RabbitScenario, a: &ReturnMapArgs) -> Result<()> {
     const COMMAND: &str = "return-map";
     let (sc, fb) = apply_true_state(sc, &a.run, COMMAND)?;
-    let r = rabbit_return_map(&sc, fb)?;
+    let r = rabbit_return_map(&prepared(&sc, fb)?)?;
     if a.json {
         let prov = provenance("return-map", fb, &serde_json::json!({}), &sc)?;
         let out = super::poincare::ReturnMapOutput {
@@ -522,17 +481,13 @@ pub fn poincare(sc: &RabbitScenario, a: &PoincareArgs) -> Result<()> {
     const COMMAND: &str = "poincare";
     let (sc, fb) = apply_true_state(sc, &a.run, COMMAND)?;
     let (from, to, points) = lambda_grid(a)?;
-    let (zd, orbit) = sc
-        .zero_dynamics()?
-        .ok_or_else(|| crate::bad_input(format!("scenario `{}`: [gait] is missing", sc.name)))?;
-    let robot = sc.robot_model()?;
+    let p = prepared(&sc, fb)?;
+    let reference = orbit_reference(&p);
     let zero_dynamics = ZeroDynamicsLambda {
-        fixed_point: robot.stance_leg_rate(&zd.pre_impact_state(&orbit)),
-        slope: orbit.slope,
+        fixed_point: reference.thetadot_minus_rad_per_s,
+        slope: reference.slope,
     };
-    // Built once, so that the workers cannot meet a scenario that does not build.
-    drop(closed_loop(&sc, fb)?);
-    let make = || loop_of(&sc, fb);
+    let make = || p.closed_loop();
     let started = std::time::Instant::now();
     let map = lambda_map_with(&make, from, to, points, &RabbitState::zeros(), [0.0, 0.0]);
     super::report_rate("poincare", points, started.elapsed());
@@ -700,22 +655,22 @@ pub fn basin(sc: &RabbitScenario, a: &BasinArgs) -> Result<()> {
         tolerance: 1e-3,
     };
     // The cycle: the loop walked from the gait's fixed point.
-    let fixed = sc
-        .fixed_point()?
-        .ok_or_else(|| crate::bad_input(format!("scenario `{}`: [gait] is missing", sc.name)))?;
-    let mut lp = closed_loop(&sc, fb)?;
+    let p = prepared(&sc, fb)?;
+    let fixed = p.derived.zero_dynamics.pre_impact_state(&p.derived.orbit);
+    let mut lp = p.closed_loop();
     let cycle = biped_core::analysis::cycle_rate(&mut lp, &fixed, WARMUP_STEPS).ok_or_else(|| {
         anyhow::anyhow!(
             "scenario `{}`: the loop walked from the gait's fixed point does not settle on a period-one cycle",
             sc.name
         )
     })?;
-    let controller = sc.controller()?;
+    // The controller's zero dynamics, through the controller (eq. 30's `p(θ̇)`).
+    let controller = p.controller();
     let start = |i: usize| {
         let (dpsi, dpsidot, thetadot) = grid.point(i);
-        let on_z =
-            biped_core::control::Controller::<Rabbit>::zero_dynamics_point(&controller, thetadot)
-                .unwrap_or_else(RabbitState::zeros);
+        let on_z = controller
+            .zero_dynamics_point(thetadot)
+            .unwrap_or_else(RabbitState::zeros);
         let mut x = on_z;
         // x = [δ̇1, δ̇2, κ̇1, κ̇2, ψ̇, δ1, δ2, κ1, κ2, ψ]: the torso alone moves.
         for (i, d) in [(0, -dpsidot), (1, -dpsidot), (4, dpsidot)] {
@@ -726,7 +681,7 @@ pub fn basin(sc: &RabbitScenario, a: &BasinArgs) -> Result<()> {
         }
         (x, x)
     };
-    let make = || loop_of(&sc, fb);
+    let make = || p.closed_loop();
     let bar = crate::output::progress_bar(
         grid.len() as u64,
         "basin {bar:40} {pos}/{len} points, {elapsed} elapsed, ETA {eta}",
@@ -933,9 +888,10 @@ mod tests {
     #[test]
     fn the_streamed_rabbit_trajectory_is_the_kept_one_byte_for_byte() {
         let sc = RabbitScenario::rabbit();
-        let robot = sc.robot_model().unwrap();
-        let mut lp = sc.closed_loop(FeedbackKind::TrueState).unwrap();
-        let x0 = sc.initial_state().unwrap().unwrap();
+        let p = sc.prepare(RabbitFeedback::TrueState).unwrap();
+        let robot = p.model.clone();
+        let mut lp = p.closed_loop();
+        let x0 = p.x0;
         let header = trajectory_header();
         let header: Vec<&str> = header.iter().map(String::as_str).collect();
         crate::record::assert_streamed_equals_kept(

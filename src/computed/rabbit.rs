@@ -9,10 +9,11 @@ use anyhow::{Context, Result};
 use biped_core::analysis::poincare::{LambdaMap, ReturnMap, lambda_map_with};
 pub use biped_core::observer::rabbit::benchmark::grades;
 use biped_core::observer::rabbit::benchmark::{RabbitCell, RabbitMatrix, run_matrix};
+use biped_core::prepared::RobotScenario;
 use biped_core::robots::Robot;
 use biped_core::robots::rabbit::hzd::{VirtualConstraints, ZeroDynamics, ZeroDynamicsOrbit};
 use biped_core::robots::rabbit::{Rabbit, RabbitState};
-use biped_core::scenario::{FeedbackKind, RabbitFeedback, RabbitScenario};
+use biped_core::scenario::{RabbitDerived, RabbitFeedback, RabbitScenario};
 use biped_core::simulate::{Recorder, Sample, StepRecord};
 use nalgebra::Vector4;
 use serde::Serialize;
@@ -120,15 +121,12 @@ fn matrix_steps(quick: bool) -> usize {
     if quick { 6 } else { 20 }
 }
 
-fn run(sc: &RabbitScenario, kind: FeedbackKind, label: &str, steps: usize) -> Result<RabbitRun> {
-    let mut lp = sc
-        .closed_loop(kind)
+fn run(sc: &RabbitScenario, kind: RabbitFeedback, label: &str, steps: usize) -> Result<RabbitRun> {
+    let p = sc
+        .prepare(kind)
         .with_context(|| format!("scenario `{}`", sc.name))?;
-    let x0 = sc
-        .initial_state()?
-        .context("the built-in RABBIT scenario has a gait")?;
     let mut rec = Recorder::<RabbitState, Vector4<f64>>::new(RECORD_EVERY);
-    let s = lp.run(&x0, steps, &mut rec);
+    let s = p.run(steps, &mut rec);
     Ok(RabbitRun {
         label: label.into(),
         samples: rec.samples,
@@ -152,13 +150,13 @@ fn orbit_numbers(robot: &Rabbit, zd: &ZeroDynamics, orbit: &ZeroDynamicsOrbit) -
 /// Computes RABBIT's section (the independent parts in parallel).
 pub fn compute(quick: bool) -> Result<RabbitComputed> {
     let sc = RabbitScenario::rabbit();
-    let (zd, orbit) = sc
-        .zero_dynamics()?
-        .context("the built-in RABBIT scenario has a gait")?;
-    let robot = sc.robot_model()?;
-    let constraints = sc
-        .virtual_constraints()?
-        .context("the built-in RABBIT scenario has a gait")?;
+    let truth = sc.prepare(RabbitFeedback::TrueState)?;
+    let RabbitDerived {
+        zero_dynamics: zd,
+        orbit,
+        virtual_constraints: constraints,
+    } = truth.derived.clone();
+    let robot = truth.model.clone();
     let orbit = orbit_numbers(&robot, &zd, &orbit);
     let points = lambda_points(quick);
     let grid: Vec<f64> = (0..points)
@@ -166,24 +164,19 @@ pub fn compute(quick: bool) -> Result<RabbitComputed> {
             LAMBDA_RANGE[0] + (LAMBDA_RANGE[1] - LAMBDA_RANGE[0]) * i as f64 / (points - 1) as f64
         })
         .collect();
-    let make = || {
-        sc.closed_loop(FeedbackKind::TrueState)
-            .expect("the built-in scenario builds (checked by the walk)")
-    };
-    // Built once first, so that the workers cannot meet a scenario that does not build.
-    drop(sc.closed_loop(FeedbackKind::TrueState)?);
+    let make = || truth.closed_loop();
     let ((walk, return_map), lambda) = rayon::join(
         || {
             rayon::join(
                 || {
                     run(
                         &sc,
-                        FeedbackKind::TrueState,
+                        RabbitFeedback::TrueState,
                         "true state",
                         walk_steps(quick),
                     )
                 },
-                || crate::commands::rabbit::rabbit_return_map(&sc, RabbitFeedback::TrueState),
+                || crate::commands::rabbit::rabbit_return_map(&truth),
             )
         },
         || {
@@ -200,7 +193,7 @@ pub fn compute(quick: bool) -> Result<RabbitComputed> {
     // The animation's three steps, the estimate drawn over the robot.
     let (walk_estimated, matrix) = rayon::join(
         || {
-            let kind = FeedbackKind::parse("ekf").context("the EKF is registered")?;
+            let kind = RabbitFeedback::parse("ekf").context("the EKF is registered on RABBIT")?;
             run(
                 &with_sensor(&sc, ESTIMATED_GRADE),
                 kind,

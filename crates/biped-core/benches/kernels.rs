@@ -172,7 +172,7 @@ fn observer_benches(c: &mut Criterion) {
 /// observer `build` makes from the step's scenario and initial estimate, checked to reproduce
 /// the loop's estimate.
 fn replay_of<O: StateObserver + Clone>(
-    entry: &'static biped_core::observer::registry::ObserverEntry,
+    entry: &'static biped_core::robots::three_link::estimators::ThreeLinkEstimator,
     build: impl Fn(&Scenario, biped_core::robots::three_link::StateVector) -> O,
 ) -> Replay<O> {
     let kind = FeedbackKind::Observer(entry);
@@ -189,27 +189,31 @@ fn replay_of<O: StateObserver + Clone>(
 }
 
 fn ekf_geometry_replay() -> Replay<EkfObserver> {
-    replay_of(&biped_core::observer::ekf::ENTRY_GEOMETRY, |sc, x0| {
-        let noise = MeasurementNoise::from_sensor(
-            &sc.simulation.sensor,
-            sc.model.gear_ratio,
-            1.0 / sc.simulation.sample_rate,
-        );
-        EkfObserver::new(sc.biped().unwrap(), sc.observer.ekf, noise, x0)
-            .unwrap()
-            .with_contact_geometry(sc.simulation.ground_tolerance, sc.simulation.sample_rate)
-    })
+    replay_of(
+        &biped_core::robots::three_link::estimators::EKF_GEOMETRY,
+        |sc, x0| {
+            let noise = MeasurementNoise::from_sensor(
+                &sc.simulation.sensor,
+                sc.model.gear_ratio,
+                1.0 / sc.simulation.sample_rate,
+            );
+            EkfObserver::new(sc.biped().unwrap(), sc.observer.ekf, noise, x0)
+                .unwrap()
+                .with_contact_geometry(sc.simulation.ground_tolerance, sc.simulation.sample_rate)
+        },
+    )
 }
 
 fn high_gain_replay() -> Replay<HighGainObserver> {
-    replay_of(&biped_core::observer::high_gain::ENTRY, |sc, x0| {
-        HighGainObserver::new(sc.biped().unwrap(), sc.observer.high_gain, x0).unwrap()
-    })
+    replay_of(
+        &biped_core::robots::three_link::estimators::HIGH_GAIN,
+        |sc, x0| HighGainObserver::new(sc.biped().unwrap(), sc.observer.high_gain, x0).unwrap(),
+    )
 }
 
 /// The EKF replaying a settled step of its own closed loop, checked to reproduce it.
 fn ekf_replay() -> Replay<EkfObserver> {
-    let kind = FeedbackKind::Observer(&biped_core::observer::ekf::ENTRY);
+    let kind = FeedbackKind::Observer(&biped_core::robots::three_link::estimators::EKF);
     let (sc, step) = recorded(scenario_for(kind), kind);
     let x0 = State::from_paper(sc.initial.estimate).to_vector();
     let noise = MeasurementNoise::from_sensor(

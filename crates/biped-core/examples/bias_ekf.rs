@@ -14,7 +14,7 @@
 //! `cargo run --release -p biped-core --example bias_ekf`
 use biped_core::analysis::benchmark::GRADES;
 use biped_core::observer::ekf::MeasurementNoise;
-use biped_core::observer::{EkfBiasObserver, EkfBiasParams, StateObserver, registry};
+use biped_core::observer::{EkfBiasObserver, EkfBiasParams, StateObserver};
 use biped_core::scenario::{FeedbackKind, Scenario};
 use biped_core::simulate::{Feedback, Guard, Recorder};
 use rayon::prelude::*;
@@ -31,9 +31,13 @@ enum Estimator {
 fn observer(sc: &Scenario, e: Estimator) -> Box<dyn StateObserver> {
     let x0 = sc.initial_estimate().to_vector();
     match e {
-        Estimator::EkfGeometry => {
-            (registry::find("ekf-geometry").expect("registered").build)(sc, &x0).expect("valid")
-        }
+        Estimator::EkfGeometry => sc
+            .observer_from(
+                biped_core::scenario::FeedbackKind::parse("ekf-geometry").expect("registered"),
+                &x0,
+            )
+            .expect("valid")
+            .expect("an estimator"),
         Estimator::Bias(p, _) => Box::new(
             EkfBiasObserver::new(
                 sc.biped().expect("valid model"),

@@ -4,7 +4,7 @@
 //! Every row ends in an outcome with its cause; none runs unbounded (the work budget).
 //!
 //! `cargo run --release -p biped-core --example friction_sweep`
-use biped_core::observer::registry::OBSERVERS;
+use biped_core::scenario::OBSERVERS;
 use biped_core::scenario::{FeedbackKind, Scenario};
 use biped_core::simulate::{Recorder, StepRecord};
 use rayon::prelude::*;

@@ -20,7 +20,7 @@
 //!
 //! `cargo run --release -p biped-core --example harden_paper_observers`
 use biped_core::analysis::benchmark::{GRADES, SensorGrade};
-use biped_core::observer::registry;
+
 use biped_core::scenario::{FeedbackKind, Scenario};
 use biped_core::simulate::{Guard, Sample, SimHooks, StepRecord};
 use rayon::prelude::*;
@@ -80,7 +80,9 @@ impl Variant {
                 .sqrt()
                 .max(1.0 / sc.simulation.sample_rate);
         }
-        let entry = registry::find(name).expect("a registered observer");
+        let entry = FeedbackKind::parse(name)
+            .and_then(|k| k.observer())
+            .expect("a registered observer");
         (sc, FeedbackKind::Observer(entry))
     }
 }

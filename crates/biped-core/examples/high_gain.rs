@@ -6,7 +6,7 @@
 //! Gaussian noise (seed 0).
 //!
 //! `cargo run --release -p biped-core --example high_gain`
-use biped_core::observer::{HighGainSingularity, registry};
+use biped_core::observer::HighGainSingularity;
 use biped_core::scenario::{FeedbackKind, Scenario};
 use biped_core::simulate::{Sample, SimHooks, StepRecord};
 use rayon::prelude::*;
@@ -53,7 +53,9 @@ const MODES: [(&str, HighGainSingularity); 2] = [
 type Run = (String, usize, Option<(f64, f64)>, Vec<StepRecord>);
 
 fn run(mode: HighGainSingularity, theta: f64, counts: Option<u64>, noise: f64) -> Run {
-    let entry = registry::find("high-gain").expect("registered");
+    let entry = biped_core::scenario::FeedbackKind::parse("high-gain")
+        .and_then(|k| k.observer())
+        .expect("registered");
     let mut sc = Scenario::paper_smo();
     sc.observer.high_gain.theta = theta;
     sc.observer.high_gain.singularity = mode;

@@ -39,6 +39,7 @@ pub mod analysis;
 pub mod control;
 pub mod json;
 pub mod observer;
+pub mod prepared;
 pub mod robots;
 pub mod scenario;
 pub mod sensing;

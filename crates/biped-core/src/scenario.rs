@@ -3,13 +3,13 @@
 //! `scenarios/*.toml`.
 
 use crate::control::{ControlError, ControllerParams, DecouplingController};
-use crate::observer::registry::{self, ObserverEntry};
-use crate::observer::step_by_step::StepByStepParams;
-use crate::observer::{GainError, HighGainParams, StateObserver, TwistingParams};
+use crate::observer::registry::{EstimatorContext, EstimatorSettings, NoEstimators};
+use crate::observer::{GainError, StateObserver};
+use crate::prepared::{Parts, Prepared, RobotScenario};
 use crate::robots::three_link::{
     BipedModel, BipedParams, Gait, ModelError, State, StateVector, ThreeLinkBiped,
 };
-use crate::simulate::{ClosedLoop, Feedback, SimConfig};
+use crate::simulate::{ClosedLoop, SimConfig, StartAt};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -51,96 +51,30 @@ fn custom_name() -> String {
     "custom".into()
 }
 
-/// Gains of both observers.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
-#[serde(default, deny_unknown_fields)]
-pub struct ObserverSettings {
-    /// Observer 1 (twisting, joint angles and velocities).
-    pub smo: TwistingParams,
-    /// Observer 2 (step-by-step, joint angles only).
-    pub step_by_step: StepByStepParams,
-    /// The high-gain observer (joint angles only, issue 13 item 4c).
-    pub high_gain: HighGainParams,
-    /// The extended Kalman filter (joint angles only by default).
-    pub ekf: crate::observer::EkfParams,
-}
+pub use crate::observer::registry::FeedbackPath;
+pub use crate::robots::rabbit::estimators::{RABBIT_OBSERVERS, RabbitObserverSettings};
+pub use crate::robots::three_link::estimators::{OBSERVERS, ObserverSettings};
 
-/// Which feedback path the controller uses: the true state, or a registered observer
-/// (written as its registry name in scenario files: `feedback = "smo"`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum FeedbackKind {
-    /// The true state (reference).
-    TrueState,
-    /// A registered observer's estimate.
-    Observer(&'static ObserverEntry),
-}
+/// The three-link biped's feedback path: the true state, or one of [`OBSERVERS`].
+pub type FeedbackKind = FeedbackPath<ObserverSettings>;
 
-impl Default for FeedbackKind {
+impl Default for FeedbackPath<ObserverSettings> {
     fn default() -> Self {
-        FeedbackKind::Observer(registry::OBSERVERS[0])
+        FeedbackPath::Observer(OBSERVERS[0])
     }
 }
 
-impl FeedbackKind {
+impl FeedbackPath<ObserverSettings> {
     /// Observer 1 (the twisting observer).
-    pub const SMO: FeedbackKind = FeedbackKind::Observer(&crate::observer::twisting::ENTRY);
+    pub const SMO: FeedbackKind =
+        FeedbackPath::Observer(&crate::robots::three_link::estimators::SMO);
     /// Observer 2 (the step-by-step observer).
     pub const STEP_BY_STEP: FeedbackKind =
-        FeedbackKind::Observer(&crate::observer::step_by_step::ENTRY);
-
-    /// `"true-state"` or the observer's registry name.
-    pub fn name(&self) -> &'static str {
-        match self {
-            FeedbackKind::TrueState => "true-state",
-            FeedbackKind::Observer(e) => e.name,
-        }
-    }
-
-    /// The feedback path named `name` (`"true-state"` or a registered observer).
-    pub fn parse(name: &str) -> Option<Self> {
-        if name == "true-state" {
-            return Some(FeedbackKind::TrueState);
-        }
-        registry::find(name).map(FeedbackKind::Observer)
-    }
-
-    /// The observer, if any.
-    pub fn observer(&self) -> Option<&'static ObserverEntry> {
-        match self {
-            FeedbackKind::TrueState => None,
-            FeedbackKind::Observer(e) => Some(e),
-        }
-    }
-
-    /// Every feedback path: the true state, then the registered observers.
-    pub fn all() -> Vec<FeedbackKind> {
-        std::iter::once(FeedbackKind::TrueState)
-            .chain(
-                registry::OBSERVERS
-                    .iter()
-                    .map(|e| FeedbackKind::Observer(e)),
-            )
-            .collect()
-    }
+        FeedbackPath::Observer(&crate::robots::three_link::estimators::STEP_BY_STEP);
 }
 
-impl Serialize for FeedbackKind {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_str(self.name())
-    }
-}
-
-impl<'de> Deserialize<'de> for FeedbackKind {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        let name = String::deserialize(d)?;
-        FeedbackKind::parse(&name).ok_or_else(|| {
-            serde::de::Error::custom(format!(
-                "unknown feedback `{name}`: expected `true-state` or one of the observers {}",
-                registry::names().join(", ")
-            ))
-        })
-    }
-}
+/// RABBIT's feedback path: the true state, or one of [`RABBIT_OBSERVERS`].
+pub type RabbitFeedback = FeedbackPath<RabbitObserverSettings>;
 
 fn three_link_name() -> String {
     "three-link".into()
@@ -296,14 +230,14 @@ pub enum ScenarioError {
     /// RABBIT's virtual constraints.
     #[error("[gait] {0}")]
     Hzd(#[from] crate::robots::rabbit::hzd::HzdError),
-    /// A RABBIT scenario asked to run with an observer no RABBIT estimator implements.
+    /// An analysis that starts on the controller's zero-dynamics manifold (eq. 30), with a
+    /// controller that defines none.
     #[error(
-        "observer `{observer}`: not an estimator of rabbit (those are {}); or run its loop with --feedback true-state",
-        crate::observer::rabbit::registry::names().join(", ")
+        "the controller `{controller}` defines no zero dynamics: this analysis starts on its zero-dynamics manifold (eq. 30)"
     )]
-    NoRabbitEstimator {
-        /// The observer asked for.
-        observer: &'static str,
+    NoZeroDynamics {
+        /// The controller's name.
+        controller: &'static str,
     },
     /// A RABBIT scenario without `[gait]` asked to walk.
     #[error(
@@ -376,12 +310,7 @@ impl Scenario {
         self.simulation.validate()?;
         State::from_paper(self.initial.true_state).validate("initial true")?;
         State::from_paper(self.initial.estimate).validate("initial estimated")?;
-        self.observer.smo.validate()?;
-        self.observer.step_by_step.validate()?;
-        self.observer
-            .high_gain
-            .validate_at(1.0 / self.simulation.sample_rate)?;
-        self.observer.ekf.validate()?;
+        self.observer.validate(1.0 / self.simulation.sample_rate)?;
         let x = State::from_paper(self.initial.true_state).to_vector();
         physically_possible(&self.plant_robot()?, &x, "true")?;
         Ok(())
@@ -457,27 +386,24 @@ impl Scenario {
         kind: FeedbackKind,
         x0: &StateVector,
     ) -> Result<Option<Box<dyn StateObserver>>, ScenarioError> {
-        kind.observer().map(|e| (e.build)(self, x0)).transpose()
+        let model = self.robot()?;
+        let cx = EstimatorContext {
+            model: &model,
+            settings: &self.observer,
+            sensor: &self.simulation.sensor,
+            sample_rate: self.simulation.sample_rate,
+            ground_tolerance: self.simulation.ground_tolerance,
+        };
+        Ok(kind
+            .build(&cx, x0)?
+            .map(|o| -> Box<dyn StateObserver> { o }))
     }
 
     /// Builds the closed loop for a feedback path: the plant ([`Self::plant_robot`]: the model
     /// unless `[plant]` differs), the decoupling controller on the model and gait, the observer
-    /// on the model.
+    /// on the model ([`RobotScenario::prepare`]).
     pub fn closed_loop(&self, kind: FeedbackKind) -> Result<ClosedLoop, ScenarioError> {
-        self.validate()?;
-        // The controller and the observers know the model; the plant may differ from it.
-        let controller = DecouplingController::for_robot(&self.robot()?, self.controller)?;
-        let robot = self.plant_robot()?;
-        let feedback = match self.observer(kind)? {
-            None => Feedback::TrueState,
-            Some(o) => Feedback::Observer(o),
-        };
-        Ok(ClosedLoop {
-            robot,
-            controller: Box::new(controller),
-            feedback,
-            config: self.simulation,
-        })
+        Ok(self.prepare(kind)?.closed_loop())
     }
 
     /// The initial true state.
@@ -488,6 +414,47 @@ impl Scenario {
     /// The initial estimate.
     pub fn initial_estimate(&self) -> State {
         State::from_paper(self.initial.estimate)
+    }
+}
+
+impl RobotScenario for Scenario {
+    type Robot = ThreeLinkBiped;
+    type Estimators = ObserverSettings;
+    type Derived = ();
+    const ROBOT: &'static str = "three-link";
+
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn simulation(&self) -> &SimConfig {
+        &self.simulation
+    }
+    fn simulation_mut(&mut self) -> &mut SimConfig {
+        &mut self.simulation
+    }
+    fn default_feedback(&self) -> FeedbackKind {
+        self.feedback
+    }
+
+    /// The plant ([`Self::plant_robot`]), the decoupling controller on the model and gait, the
+    /// estimator on the model from `initial.estimate`; the scenario as run names `feedback`.
+    fn prepare(&self, feedback: FeedbackKind) -> Result<Prepared<Self>, ScenarioError> {
+        self.validate()?;
+        // The controller and the observers know the model; the plant may differ from it.
+        let model = self.robot()?;
+        let controller = DecouplingController::for_robot(&model, self.controller)?;
+        let parts = Parts {
+            plant: self.plant_robot()?,
+            model,
+            start: StartAt::BeforeImpact,
+            x0: self.initial_true().to_vector(),
+            x_hat0: self.initial_estimate().to_vector(),
+            derived: (),
+        };
+        let mut sc = self.clone();
+        sc.feedback = feedback;
+        let settings = sc.observer;
+        Prepared::assemble(sc, feedback, &settings, parts, Box::new(controller))
     }
 }
 
@@ -628,13 +595,52 @@ impl CompassGaitScenario {
     pub fn closed_loop(
         &self,
     ) -> Result<ClosedLoop<crate::robots::compass_gait::CompassGait>, ScenarioError> {
+        Ok(self.prepare(FeedbackPath::TrueState)?.closed_loop())
+    }
+}
+
+impl RobotScenario for CompassGaitScenario {
+    type Robot = crate::robots::compass_gait::CompassGait;
+    type Estimators = NoEstimators<crate::robots::compass_gait::CompassGait>;
+    type Derived = ();
+    const ROBOT: &'static str = "compass-gait";
+
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn simulation(&self) -> &SimConfig {
+        &self.simulation
+    }
+    fn simulation_mut(&mut self) -> &mut SimConfig {
+        &mut self.simulation
+    }
+    fn default_feedback(&self) -> FeedbackPath<Self::Estimators> {
+        FeedbackPath::TrueState
+    }
+
+    /// The passive walker (the plant is the model), no controller, nothing fed back.
+    fn prepare(
+        &self,
+        feedback: FeedbackPath<Self::Estimators>,
+    ) -> Result<Prepared<Self>, ScenarioError> {
         self.validate()?;
-        Ok(ClosedLoop {
-            robot: self.robot_model()?,
-            controller: Box::new(crate::control::Passive),
-            feedback: Feedback::TrueState,
-            config: self.simulation,
-        })
+        let model = self.robot_model()?;
+        let x0 = self.initial_state();
+        let parts = Parts {
+            plant: model.clone(),
+            model,
+            start: self.initial.at,
+            x0,
+            x_hat0: x0,
+            derived: (),
+        };
+        Prepared::assemble(
+            self.clone(),
+            feedback,
+            &NoEstimators::default(),
+            parts,
+            Box::new(crate::control::Passive),
+        )
     }
 }
 
@@ -679,40 +685,6 @@ impl Default for RabbitInitial {
     }
 }
 
-pub use crate::observer::rabbit::registry::{RABBIT_OBSERVERS, RabbitObserverEntry};
-
-/// RABBIT's feedback path: the true state, or one of [`RABBIT_OBSERVERS`].
-#[derive(Clone, Copy, Debug)]
-pub enum RabbitFeedback {
-    /// The true state (reference).
-    TrueState,
-    /// A RABBIT estimator's estimate.
-    Observer(&'static RabbitObserverEntry),
-}
-
-impl RabbitFeedback {
-    /// The path a [`FeedbackKind`] (as the command line parses it) selects on RABBIT: an
-    /// observer must be one of [`RABBIT_OBSERVERS`].
-    pub fn of(kind: FeedbackKind) -> Result<Self, ScenarioError> {
-        match kind {
-            FeedbackKind::TrueState => Ok(Self::TrueState),
-            FeedbackKind::Observer(e) => RABBIT_OBSERVERS
-                .iter()
-                .find(|r| r.name == e.name)
-                .map(|r| Self::Observer(r))
-                .ok_or(ScenarioError::NoRabbitEstimator { observer: e.name }),
-        }
-    }
-
-    /// `"true-state"` or the estimator's name.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Self::TrueState => "true-state",
-            Self::Observer(e) => e.name,
-        }
-    }
-}
-
 /// A scenario of RABBIT, the five-link biped (`robot = "rabbit"` in its file): its model, a
 /// gait (impact-invariant virtual constraints found by `biped gait`), the feedback controller's
 /// gains ([`crate::control::rabbit::RabbitController`]), the loop's settings and the initial
@@ -747,7 +719,7 @@ pub struct RabbitScenario {
     /// RABBIT's estimators' gains (`docs/decisions.md` §28); the EKF's noise comes from
     /// `simulation.sensor`.
     #[serde(default)]
-    pub observer: crate::observer::rabbit::registry::RabbitObserverSettings,
+    pub observer: RabbitObserverSettings,
 }
 
 /// RABBIT's gait as a scenario stores it: what `biped gait` was asked for and the free Bézier
@@ -1010,42 +982,13 @@ impl RabbitScenario {
     }
 
     /// The closed loop for a feedback path: the robot, the feedback controller holding the
-    /// gait's virtual constraints, the true state or a RABBIT estimator
-    /// ([`RabbitFeedback::of`]: none exists yet, so an observer is refused).
+    /// gait's virtual constraints, the true state or one of [`RABBIT_OBSERVERS`]
+    /// ([`RobotScenario::prepare`]).
     pub fn closed_loop(
-        &self,
-        kind: FeedbackKind,
-    ) -> Result<ClosedLoop<crate::robots::rabbit::Rabbit>, ScenarioError> {
-        self.closed_loop_with(RabbitFeedback::of(kind)?)
-    }
-
-    /// [`Self::closed_loop`] for a RABBIT feedback path.
-    pub fn closed_loop_with(
         &self,
         feedback: RabbitFeedback,
     ) -> Result<ClosedLoop<crate::robots::rabbit::Rabbit>, ScenarioError> {
-        self.validate()?;
-        let feedback = match feedback {
-            RabbitFeedback::TrueState => Feedback::TrueState,
-            RabbitFeedback::Observer(e) => {
-                let x0 = self.initial_state()?.ok_or(ScenarioError::NoRabbitGait)?;
-                let robot = self.robot_model()?;
-                let cx = crate::observer::rabbit::registry::RabbitEstimatorContext {
-                    robot: &robot,
-                    settings: &self.observer,
-                    sensor: &self.simulation.sensor,
-                    sample_rate: self.simulation.sample_rate,
-                    ground_tolerance: self.simulation.ground_tolerance,
-                };
-                Feedback::Observer((e.build)(&cx, &self.initial_estimate(&x0))?)
-            }
-        };
-        Ok(ClosedLoop {
-            robot: self.robot_model()?,
-            controller: Box::new(self.controller()?),
-            feedback,
-            config: self.simulation,
-        })
+        Ok(self.prepare(feedback)?.closed_loop())
     }
 
     /// The gait's virtual constraints, if the scenario has a gait.
@@ -1065,5 +1008,75 @@ impl RabbitScenario {
         Ok(crate::robots::rabbit::Rabbit::new(
             crate::robots::rabbit::RabbitModel::new(self.model.clone())?,
         ))
+    }
+}
+
+/// What preparing a RABBIT scenario derives: its gait's virtual constraints, their zero
+/// dynamics (on the gait's phase nodes) and the zero dynamics' periodic orbit.
+#[derive(Clone, Debug)]
+pub struct RabbitDerived {
+    /// The gait's virtual constraints.
+    pub virtual_constraints: crate::robots::rabbit::hzd::VirtualConstraints,
+    /// Their zero dynamics.
+    pub zero_dynamics: crate::robots::rabbit::hzd::ZeroDynamics,
+    /// The zero dynamics' periodic orbit.
+    pub orbit: crate::robots::rabbit::hzd::ZeroDynamicsOrbit,
+}
+
+impl RobotScenario for RabbitScenario {
+    type Robot = crate::robots::rabbit::Rabbit;
+    type Estimators = RabbitObserverSettings;
+    type Derived = RabbitDerived;
+    const ROBOT: &'static str = "rabbit";
+
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn simulation(&self) -> &SimConfig {
+        &self.simulation
+    }
+    fn simulation_mut(&mut self) -> &mut SimConfig {
+        &mut self.simulation
+    }
+    fn default_feedback(&self) -> RabbitFeedback {
+        FeedbackPath::TrueState
+    }
+
+    /// The robot, the feedback controller holding the gait's virtual constraints, the
+    /// estimator from the initial state with `initial.estimate_error`; a scenario without a
+    /// gait is refused ([`ScenarioError::NoRabbitGait`]).
+    fn prepare(&self, feedback: RabbitFeedback) -> Result<Prepared<Self>, ScenarioError> {
+        self.validate()?;
+        let (Some(virtual_constraints), Some((zero_dynamics, orbit))) =
+            (self.virtual_constraints()?, self.zero_dynamics()?)
+        else {
+            return Err(ScenarioError::NoRabbitGait);
+        };
+        let x0 = self.initial_state()?.ok_or(ScenarioError::NoRabbitGait)?;
+        let model = self.robot_model()?;
+        let controller = crate::control::rabbit::RabbitController::new(
+            model.model().clone(),
+            virtual_constraints.clone(),
+            self.controller,
+        )?;
+        let parts = Parts {
+            plant: model.clone(),
+            model,
+            start: StartAt::BeforeImpact,
+            x0,
+            x_hat0: self.initial_estimate(&x0),
+            derived: RabbitDerived {
+                virtual_constraints,
+                zero_dynamics,
+                orbit,
+            },
+        };
+        Prepared::assemble(
+            self.clone(),
+            feedback,
+            &self.observer,
+            parts,
+            Box::new(controller),
+        )
     }
 }

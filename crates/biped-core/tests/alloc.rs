@@ -82,7 +82,7 @@ fn scenario_for(kind: FeedbackKind) -> Scenario {
 fn kinds() -> Vec<FeedbackKind> {
     std::iter::once(FeedbackKind::TrueState)
         .chain(
-            biped_core::observer::OBSERVERS
+            biped_core::scenario::OBSERVERS
                 .iter()
                 .map(|&e| FeedbackKind::Observer(e)),
         )
@@ -163,7 +163,8 @@ fn controller_and_observer_updates_allocate_nothing() {
             "{kind:?}: {n} allocations in {} samples of update + torque",
             samples.len() - 1
         );
-        let high_gain = FeedbackKind::Observer(&biped_core::observer::high_gain::ENTRY);
+        let high_gain =
+            FeedbackKind::Observer(&biped_core::robots::three_link::estimators::HIGH_GAIN);
         if kind == FeedbackKind::STEP_BY_STEP || kind == high_gain {
             let sw = obs.diagnostics().indices;
             // The recorded step crosses the singularity of Φ33, so {4,2} was exercised too.
@@ -176,18 +177,18 @@ fn controller_and_observer_updates_allocate_nothing() {
 
 #[test]
 fn rabbits_estimators_allocate_nothing_per_sample() {
-    // The estimators only: RABBIT's controller (`control::rabbit`) is the rcontrol branch's and
-    // is checked there.
-    use biped_core::observer::rabbit::registry::{
-        RABBIT_OBSERVERS, RabbitEstimatorContext, RabbitObserverSettings,
+    // The estimators only: RABBIT's controller (`control::rabbit`) is checked by
+    // `rabbits_controller_allocates_nothing_per_sample`.
+    use biped_core::observer::registry::EstimatorContext;
+    use biped_core::scenario::{
+        RABBIT_OBSERVERS, RabbitFeedback, RabbitObserverSettings, RabbitScenario,
     };
-    use biped_core::scenario::RabbitScenario;
     use nalgebra::Vector4;
     let sc = RabbitScenario::rabbit();
     let robot = sc.robot_model().unwrap();
     let x0 = sc.initial_state().unwrap().unwrap();
     // One recorded step of the true-state loop at the scenario's sample rate.
-    let mut lp = sc.closed_loop(FeedbackKind::TrueState).unwrap();
+    let mut lp = sc.closed_loop(RabbitFeedback::TrueState).unwrap();
     let mut rec = Recorder::new(1);
     lp.run(&x0, 1, &mut rec);
     let samples: Vec<_> = rec.samples.iter().map(|s| (s.t, s.x, s.torque)).collect();
@@ -195,8 +196,8 @@ fn rabbits_estimators_allocate_nothing_per_sample() {
     let h = 1.0 / sc.simulation.sample_rate;
     let settings = RabbitObserverSettings::default();
     for e in RABBIT_OBSERVERS {
-        let cx = RabbitEstimatorContext {
-            robot: &robot,
+        let cx = EstimatorContext {
+            model: &robot,
             settings: &settings,
             sensor: &sc.simulation.sensor,
             sample_rate: sc.simulation.sample_rate,
@@ -241,7 +242,9 @@ fn rabbits_controller_allocates_nothing_per_sample() {
     use biped_core::scenario::RabbitScenario;
     let sc = RabbitScenario::rabbit();
     let x0 = sc.initial_state().unwrap().unwrap();
-    let mut lp = sc.closed_loop(FeedbackKind::TrueState).unwrap();
+    let mut lp = sc
+        .closed_loop(biped_core::scenario::RabbitFeedback::TrueState)
+        .unwrap();
     let mut rec = Recorder::new(1);
     lp.run(&x0, 1, &mut rec);
     let states: Vec<_> = rec.samples.iter().map(|s| s.x).collect();

@@ -116,7 +116,7 @@ fn a_foot_above_the_ground_at_the_step_angle_lands_later() {
 fn no_estimator_reads_the_guard_the_estimate_before_the_impact_is_the_same() {
     // Under the contact guard with a foot that lands late, every sample before the angle
     // guard's impact is identical bit for bit: the estimators see the sensors, not the guard.
-    for entry in biped_core::observer::registry::OBSERVERS {
+    for entry in biped_core::scenario::OBSERVERS {
         let kind = FeedbackKind::Observer(entry);
         for bias in [0.1, -0.1] {
             let (sa, a) = run(Guard::Angle, kind, bias);
@@ -139,7 +139,7 @@ fn a_sampled_contact_switch_keeps_one_sample_clock_and_every_observer_walks() {
     // Sensed at the first sample after the impact, the contact no longer restarts the sample
     // clock at the impact instant: every sample is on the one grid k/f of the controller.
     use biped_core::simulate::ContactSensing;
-    for entry in biped_core::observer::registry::OBSERVERS {
+    for entry in biped_core::scenario::OBSERVERS {
         let kind = FeedbackKind::Observer(entry);
         let mut sc = Scenario::builtin(entry.scenario).unwrap();
         sc.simulation.sensor.contact = ContactSensing::Sampled;

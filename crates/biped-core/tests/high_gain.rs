@@ -3,8 +3,9 @@
 //! encoders; the discretisation's stability bound on `θ`; the damped way across the
 //! singularity.
 
-use biped_core::observer::high_gain::{ENTRY, RK4_REAL_STABILITY_LIMIT};
+use biped_core::observer::high_gain::RK4_REAL_STABILITY_LIMIT;
 use biped_core::observer::{HighGainParams, HighGainSingularity};
+use biped_core::robots::three_link::estimators::HIGH_GAIN as ENTRY;
 use biped_core::scenario::{FeedbackKind, Scenario, ScenarioError};
 use biped_core::simulate::{Outcome, Sample, SimHooks, StepRecord};
 

@@ -15,7 +15,7 @@ struct Case {
 /// Every registered observer on the scenario its registry entry names: an observer added to
 /// the registry goes through this harness with no change here.
 fn cases() -> Vec<Case> {
-    biped_core::observer::OBSERVERS
+    biped_core::scenario::OBSERVERS
         .iter()
         .map(|e| Case {
             name: e.label,
@@ -28,12 +28,12 @@ fn cases() -> Vec<Case> {
 
 #[test]
 fn the_registry_names_each_observer_once_with_its_section_and_scenario() {
-    let names = biped_core::observer::registry::names();
+    let names = <biped_core::scenario::ObserverSettings as biped_core::observer::registry::EstimatorSettings>::names();
     let mut sorted = names.clone();
     sorted.sort();
     sorted.dedup();
     assert_eq!(sorted.len(), names.len(), "{names:?}");
-    for e in biped_core::observer::OBSERVERS {
+    for e in biped_core::scenario::OBSERVERS {
         assert!(e.section.starts_with("observer."), "{}", e.name);
         assert!(Scenario::builtin(e.scenario).is_some(), "{}", e.name);
         assert_eq!(FeedbackKind::parse(e.name), Some(FeedbackKind::Observer(e)));

@@ -6,7 +6,7 @@
 use biped_core::analysis::poincare::{lambda_map_with, return_map_with};
 use biped_core::robots::Robot;
 use biped_core::robots::rabbit::{Rabbit, RabbitState};
-use biped_core::scenario::{FeedbackKind, RabbitScenario};
+use biped_core::scenario::{RabbitFeedback, RabbitScenario};
 use biped_core::simulate::{ClosedLoop, Outcome, Recorder};
 
 fn scenario() -> RabbitScenario {
@@ -14,7 +14,7 @@ fn scenario() -> RabbitScenario {
 }
 
 fn closed_loop(sc: &RabbitScenario) -> ClosedLoop<Rabbit> {
-    sc.closed_loop(FeedbackKind::TrueState).unwrap()
+    sc.closed_loop(RabbitFeedback::TrueState).unwrap()
 }
 
 /// The gait's orbit on the zero dynamics: `(θ̇⁻*, period, step length, speed, δ²)`.

@@ -20,13 +20,12 @@ use biped_core::observer::rabbit::ekf::{RabbitEkf, impact_with_jacobian};
 use biped_core::observer::rabbit::observability::{
     self, PAIRS, RabbitMapEval, best_pair, minima_along_gait,
 };
-use biped_core::observer::rabbit::registry::{
-    self, RabbitEstimatorContext, RabbitObserverSettings,
-};
 use biped_core::observer::rabbit::smo::{DEFAULT_PAIR, RabbitSmoParams};
+use biped_core::observer::registry::{EstimatorContext, EstimatorSettings};
 use biped_core::robots::rabbit::hzd::{VirtualConstraints, ZeroDynamics};
 use biped_core::robots::rabbit::{Rabbit, RabbitState};
 use biped_core::robots::{Friction, Robot};
+use biped_core::scenario::RabbitObserverSettings;
 use biped_core::scenario::RabbitScenario;
 use biped_core::simulate::{ClosedLoop, Feedback, NoHooks, Outcome, SimConfig};
 use biped_core::simulate::{Sensor, SensorConfig, VelocitySource};
@@ -181,9 +180,9 @@ fn context<'a>(
     settings: &'a RabbitObserverSettings,
     sensor: &'a SensorConfig,
     rate: f64,
-) -> RabbitEstimatorContext<'a> {
-    RabbitEstimatorContext {
-        robot,
+) -> EstimatorContext<'a, Rabbit, RabbitObserverSettings> {
+    EstimatorContext {
+        model: robot,
         settings,
         sensor,
         sample_rate: rate,
@@ -210,7 +209,7 @@ fn build(
     x_hat0: &RabbitState,
 ) -> Box<dyn StateObserver<Rabbit>> {
     let settings = RabbitObserverSettings::default();
-    let e = registry::find(name).unwrap();
+    let e = RabbitObserverSettings::find(name).unwrap();
     (e.build)(&context(&g.robot, &settings, sensor, rate), x_hat0).unwrap()
 }
 
@@ -625,9 +624,9 @@ fn along_the_optimised_gait_only_the_stance_hip_with_a_knee_stays_observable() {
 fn the_registry_builds_every_estimator_and_names_the_three_link_ones_it_generalises() {
     let g = gait();
     let x0 = pre_impact_state(&g);
-    let names = registry::names();
+    let names = RabbitObserverSettings::names();
     assert_eq!(names, ["smo", "high-gain", "ekf", "ekf-geometry"]);
-    let three_link: Vec<&str> = biped_core::observer::OBSERVERS
+    let three_link: Vec<&str> = biped_core::scenario::OBSERVERS
         .iter()
         .map(|e| e.name)
         .collect();
@@ -643,10 +642,13 @@ fn the_registry_builds_every_estimator_and_names_the_three_link_ones_it_generali
     let supported: Vec<&str> = three_link
         .iter()
         .copied()
-        .filter(|n| registry::supports_rabbit(n))
+        .filter(|n| RabbitObserverSettings::find(n).is_some())
         .collect();
     assert_eq!(supported, ["smo", "high-gain", "ekf", "ekf-geometry"]);
-    assert!(registry::find("smo-adaptive").is_none() && registry::find("step-by-step").is_none());
+    assert!(
+        RabbitObserverSettings::find("smo-adaptive").is_none()
+            && RabbitObserverSettings::find("step-by-step").is_none()
+    );
 }
 
 #[test]

@@ -10,7 +10,7 @@ mod stability;
 mod walks;
 
 use crate::computed::{Computed, Run};
-use biped_core::observer::registry::ObserverEntry;
+use biped_core::robots::three_link::estimators::ThreeLinkEstimator as ObserverEntry;
 use biped_core::simulate::{LimitCycle, Outcome};
 use serde::Serialize;
 

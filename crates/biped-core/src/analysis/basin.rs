@@ -5,8 +5,10 @@
 
 use super::MakeLoop;
 use super::poincare::orientation_error;
+use crate::control::Controller;
+use crate::prepared::RobotScenario;
 use crate::robots::Robot;
-use crate::robots::three_link::StateVector;
+use crate::robots::three_link::{StateVector, ThreeLinkBiped};
 use crate::scenario::{FeedbackKind, Scenario, ScenarioError};
 use crate::simulate::{Outcome, Recorder, StartAt};
 use rayon::prelude::*;
@@ -185,16 +187,21 @@ where
 }
 
 /// The three-link grid's starting point `index`: the estimate at `p(θ̂̇1)` (eq. 30) on the
-/// decoupling controller's zero-dynamics manifold for the gait, the real state off it by the
-/// grid's `ψ` and `ψ̇`.
+/// controller's zero-dynamics manifold ([`Controller::zero_dynamics_point`]), the real state
+/// off it by the grid's `ψ` and `ψ̇` around the gait's `psi_d`.
 fn grid_start(
-    gait: &crate::robots::three_link::Gait,
+    controller: &dyn Controller<ThreeLinkBiped>,
+    psi_d: f64,
     grid: &BasinGrid,
     index: usize,
-) -> (StateVector, StateVector) {
-    let (psi, dpsi, theta) = grid.point(gait.psi_d, index);
-    let est = crate::control::zero_dynamics_point(gait, theta).to_vector();
-    (est + orientation_error((psi - gait.psi_d, dpsi)), est)
+) -> Result<(StateVector, StateVector), ScenarioError> {
+    let (psi, dpsi, theta) = grid.point(psi_d, index);
+    let est = controller
+        .zero_dynamics_point(theta)
+        .ok_or(ScenarioError::NoZeroDynamics {
+            controller: controller.name(),
+        })?;
+    Ok((est + orientation_error((psi - psi_d, dpsi)), est))
 }
 
 /// Walks one grid point and returns its outcome and the `θ̇1⁻` of each step.
@@ -204,8 +211,9 @@ fn walk_point(
     grid: &BasinGrid,
     index: usize,
 ) -> Result<(Outcome, Vec<f64>), ScenarioError> {
-    let mut lp = sc.closed_loop(kind)?;
-    let (x, xh) = grid_start(&sc.gait, grid, index);
+    let p = sc.prepare(kind)?;
+    let mut lp = p.closed_loop();
+    let (x, xh) = grid_start(p.controller(), sc.gait.psi_d, grid, index)?;
     Ok(walk_from(
         &mut lp,
         StartAt::BeforeImpact,
@@ -279,11 +287,18 @@ pub fn walk_grid(
     indices: &[usize],
     done: &(dyn Fn(&WalkedPoint) + Sync),
 ) -> Result<Vec<WalkedPoint>, ScenarioError> {
-    let make = super::loop_maker(sc, kind)?;
+    let p = sc.prepare(kind)?;
+    let controller = p.controller();
+    // The controller defines its zero dynamics or not at all: ask once, before the workers.
+    grid_start(controller, sc.gait.psi_d, grid, 0)?;
+    let make = || p.closed_loop();
     let walked = walk_indices(
         &make,
         StartAt::BeforeImpact,
-        |i| grid_start(&sc.gait, grid, i),
+        |i| {
+            grid_start(controller, sc.gait.psi_d, grid, i)
+                .unwrap_or((StateVector::zeros(), StateVector::zeros()))
+        },
         indices,
         grid.max_steps,
         &|i, o, rates| done(&WalkedPoint::new(i, o, rates)),

@@ -13,8 +13,11 @@
 //! not on the thread that ran it or the runs before it, so shards and resumed runs give the
 //! bytes of a whole one.
 
-use crate::observer::registry::{OBSERVERS, ObserverEntry};
+use crate::observer::registry::EstimatorSettings;
 use crate::robots::angle_diff;
+use crate::robots::three_link::estimators::{
+    OBSERVERS, ObserverSettings, ThreeLinkEstimator as ObserverEntry,
+};
 use crate::scenario::{FeedbackKind, Scenario, ScenarioError};
 use crate::simulate::{
     ContactSensing, Guard, Outcome, Sample, SensorConfig, SimHooks, StepRecord, VelocitySource,
@@ -226,7 +229,7 @@ impl RunSpec {
 
     /// The estimator's registry entry.
     pub fn entry(&self) -> Option<&'static ObserverEntry> {
-        crate::observer::registry::find(self.estimator)
+        ObserverSettings::find(self.estimator)
     }
 }
 

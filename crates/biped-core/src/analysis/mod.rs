@@ -6,6 +6,8 @@ pub mod benchmark;
 pub mod poincare;
 
 use crate::observer::observability::{self, ObservabilityMap};
+use crate::observer::registry::FeedbackPath;
+use crate::prepared::RobotScenario;
 use crate::robots::Robot;
 use crate::scenario::{FeedbackKind, Scenario, ScenarioError};
 use crate::simulate::{ClosedLoop, Outcome, RunSummary, Sample, SimHooks, StepRecord};
@@ -16,19 +18,15 @@ use serde::Serialize;
 /// [`ClosedLoop::run_from`]; every call must give the same loop.
 pub type MakeLoop<'a, R> = dyn Fn() -> ClosedLoop<R> + Sync + 'a;
 
-/// A [`MakeLoop`] for a scenario and feedback path, after checking that the scenario builds
-/// (so the workers cannot meet an invalid one).
-pub fn loop_maker(
-    sc: &Scenario,
-    kind: FeedbackKind,
-) -> Result<impl Fn() -> ClosedLoop + Sync + '_, ScenarioError> {
-    let first = sc.closed_loop(kind)?;
-    drop(first);
-    Ok(move || match sc.closed_loop(kind) {
-        Ok(lp) => lp,
-        // Building is deterministic: it succeeded just above with the same scenario.
-        Err(e) => unreachable!("a validated scenario failed to build: {e}"),
-    })
+/// A [`MakeLoop`] for a scenario and feedback path: the scenario is prepared once
+/// ([`RobotScenario::prepare`], which is where it can fail), and every loop is a copy of the
+/// prepared one.
+pub fn loop_maker<S: RobotScenario>(
+    sc: &S,
+    kind: FeedbackPath<S::Estimators>,
+) -> Result<impl Fn() -> ClosedLoop<S::Robot> + Sync + use<S>, ScenarioError> {
+    let prepared = sc.prepare(kind)?;
+    Ok(move || prepared.closed_loop())
 }
 
 /// The stance leg's rate before impact on the period-one cycle the loop settles on when walked

@@ -7,6 +7,7 @@
 //! `T_O ≤ T_C < T_I`. Then `λ(θ̂̇1(T_I¹)) = θ̂̇1(T_I²)`.
 
 use super::MakeLoop;
+use crate::prepared::RobotScenario;
 use crate::robots::three_link::{Gait, State, StateVector};
 use crate::robots::{OdeState, Robot};
 use crate::scenario::{FeedbackKind, Scenario, ScenarioError};
@@ -97,8 +98,14 @@ pub fn run_from_manifold(
     errors: (f64, f64),
     steps: usize,
 ) -> Result<(Outcome, Vec<StepRecord>), ScenarioError> {
-    let mut lp = sc.closed_loop(kind)?;
-    let est = crate::control::zero_dynamics_point(&sc.gait, thetadot1).to_vector();
+    let p = sc.prepare(kind)?;
+    let mut lp = p.closed_loop();
+    let est =
+        p.controller()
+            .zero_dynamics_point(thetadot1)
+            .ok_or(ScenarioError::NoZeroDynamics {
+                controller: p.controller().name(),
+            })?;
     let truth = est + orientation_error(errors);
     let mut rec = Recorder::new(0);
     let out = lp.run_from(&truth, &est, steps, &mut rec);

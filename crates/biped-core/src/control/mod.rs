@@ -151,6 +151,20 @@ pub trait Controller<R: Robot = ThreeLinkBiped>: Send + Sync {
     fn reset(&mut self) {}
 }
 
+/// A controller that can be copied: what a prepared scenario ([`crate::prepared::Prepared`])
+/// holds, built and checked once, giving every closed loop built from it its own copy. Every
+/// `Clone` controller is one.
+pub trait ControllerPrototype<R: Robot>: Controller<R> {
+    /// A copy in its current state.
+    fn clone_controller(&self) -> Box<dyn Controller<R>>;
+}
+
+impl<R: Robot, T: Controller<R> + Clone + 'static> ControllerPrototype<R> for T {
+    fn clone_controller(&self) -> Box<dyn Controller<R>> {
+        Box::new(self.clone())
+    }
+}
+
 /// No control: a passive robot (zero torque). Its outputs are empty.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Passive;

@@ -44,7 +44,6 @@
 //! commanded, the contact is sensed at the impact; it needs no flat ground (it never uses the
 //! two-feet-on-the-ground relation).
 
-use super::registry::{Measures, ObserverEntry};
 use super::{GainError, Measurement, ObserverDiagnostics, ObserverFault, StateObserver};
 use crate::ad::spd3_inverse;
 use crate::control::generalised;
@@ -210,63 +209,10 @@ impl MeasurementNoise {
     }
 }
 
-/// The EKF's registry entry.
-pub static ENTRY: ObserverEntry = ObserverEntry {
-    name: "ekf",
-    claim_id: "ekf",
-    label: "EKF",
-    description: "extended Kalman filter on the hybrid model (exact Jacobians of the RK4 step \
-                  and of the impact map), joint angles as measurements, covariances from the \
-                  sensor model",
-    measures: Measures::JointAngles,
-    scenario: "paper-smo",
-    section: "observer.ekf",
-    build: |sc, x0| {
-        Ok(Box::new(EkfObserver::new(
-            sc.biped()?,
-            sc.observer.ekf,
-            MeasurementNoise::from_sensor(
-                &sc.simulation.sensor,
-                sc.model.gear_ratio,
-                1.0 / sc.simulation.sample_rate,
-            ),
-            *x0,
-        )?))
-    },
-};
-
-/// The EKF with the impact geometry as a pseudo-measurement (issue 13, item 4a): at each sensed
-/// contact, before its impact map, "both feet are on the ground" is a measurement of the state,
-/// `0 = z_foot(δ1, δ2, ψ)` (the swing foot's height, a function of the angles alone), with the
-/// variance of the foot's height at a sensed contact ([`EkfObserver::with_contact_geometry`]).
-/// It needs flat ground and the contact guard: under the paper's angle guard the foot is not
-/// at the ground at the impact unless the legs are exactly mirrored (the scuffing the paper
-/// ignores), and the pseudo-measurement would pull the estimate by that error.
-pub static ENTRY_GEOMETRY: ObserverEntry = ObserverEntry {
-    name: "ekf-geometry",
-    claim_id: "ekf_geometry",
-    label: "EKF + impact geometry",
-    description: "the EKF with the double-support geometry (swing foot height zero at the \
-                  sensed contact) as a pseudo-measurement at each impact; needs flat ground",
-    measures: Measures::JointAngles,
-    scenario: "paper-smo",
-    section: "observer.ekf",
-    build: |sc, x0| {
-        Ok(Box::new(
-            EkfObserver::new(
-                sc.biped()?,
-                sc.observer.ekf,
-                MeasurementNoise::from_sensor(
-                    &sc.simulation.sensor,
-                    sc.model.gear_ratio,
-                    1.0 / sc.simulation.sample_rate,
-                ),
-                *x0,
-            )?
-            .with_contact_geometry(sc.simulation.ground_tolerance, sc.simulation.sample_rate),
-        ))
-    },
-};
+/// Its registry name.
+pub const NAME: &str = "ekf";
+/// Its registry name with the impact geometry as a pseudo-measurement.
+pub const NAME_GEOMETRY: &str = "ekf-geometry";
 
 /// The extended Kalman filter (see the module documentation for its equations).
 #[derive(Clone, Debug)]
@@ -684,9 +630,9 @@ pub(crate) fn contact_update<const N: usize>(
 impl StateObserver for EkfObserver {
     fn name(&self) -> &'static str {
         if self.contact_height_var.is_some() {
-            ENTRY_GEOMETRY.name
+            NAME_GEOMETRY
         } else {
-            ENTRY.name
+            NAME
         }
     }
 

@@ -34,7 +34,6 @@
 
 use super::common::{GainError, impact_estimate, positive};
 use super::observability::{self, MapEval, ObservabilityMap};
-use super::registry::{Measures, ObserverEntry};
 use super::{Measurement, ObserverDiagnostics, ObserverFault, StateObserver};
 use crate::control::generalised;
 use crate::robots::three_link::trig::TrigCache;
@@ -143,27 +142,8 @@ impl HighGainParams {
     }
 }
 
-/// The high-gain observer's registry entry.
-pub static ENTRY: ObserverEntry = ObserverEntry {
-    name: "high-gain",
-    claim_id: "high_gain",
-    label: "high-gain observer",
-    description: "high-gain observer on the observability map Phi33 from the joint angles only \
-                  (Gauthier, Hammouri & Othman 1992; Grizzle, Choi, Hammouri & Morris 2007)",
-    measures: Measures::JointAngles,
-    scenario: "paper-smo",
-    section: "observer.high_gain",
-    build: |sc, x0| {
-        sc.observer
-            .high_gain
-            .validate_at(1.0 / sc.simulation.sample_rate)?;
-        Ok(Box::new(HighGainObserver::new(
-            sc.biped()?,
-            sc.observer.high_gain,
-            *x0,
-        )?))
-    },
-};
+/// Its registry name.
+pub const NAME: &str = "high-gain";
 
 /// Binomial gains `C(n, j) θʲ`, `j = 1..n`, of a chain of `n` integrators with every pole at
 /// `-θ` (`S_θ⁻¹ Cᵀ` of Gauthier, Hammouri & Othman).
@@ -371,7 +351,7 @@ impl HighGainObserver {
 
 impl StateObserver for HighGainObserver {
     fn name(&self) -> &'static str {
-        ENTRY.name
+        NAME
     }
 
     fn uses_velocities(&self) -> bool {

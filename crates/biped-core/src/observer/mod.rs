@@ -91,6 +91,26 @@ pub trait StateObserver<R: Robot = ThreeLinkBiped>: Send + Sync {
     fn reset(&mut self, x_hat0: &R::State);
 }
 
+/// An estimator that can be copied: what the registry builds, so that a prepared scenario
+/// ([`crate::prepared::Prepared`]) holds one, checked once, and gives every closed loop built
+/// from it (one per worker thread of a sweep) its own copy, without building again. Every
+/// `Clone` observer is one.
+pub trait ObserverPrototype<R: Robot>: StateObserver<R> {
+    /// A copy in its current state.
+    fn clone_observer(&self) -> Box<dyn StateObserver<R>>;
+    /// A copy in its current state, as a prototype.
+    fn clone_prototype(&self) -> Box<dyn ObserverPrototype<R>>;
+}
+
+impl<R: Robot, T: StateObserver<R> + Clone + 'static> ObserverPrototype<R> for T {
+    fn clone_observer(&self) -> Box<dyn StateObserver<R>> {
+        Box::new(self.clone())
+    }
+    fn clone_prototype(&self) -> Box<dyn ObserverPrototype<R>> {
+        Box::new(self.clone())
+    }
+}
+
 pub mod common;
 pub mod ekf;
 pub mod ekf_bias;
@@ -108,6 +128,5 @@ pub use ekf::{EkfObserver, EkfParams};
 pub use ekf_bias::{EkfBiasObserver, EkfBiasParams};
 pub use high_gain::{HighGainObserver, HighGainParams, HighGainSingularity};
 pub use observability::ObservabilityMap;
-pub use registry::{OBSERVERS, ObserverEntry};
 pub use step_by_step::{StepByStepObserver, StepByStepParams};
 pub use twisting::{AdaptiveGains, Singularity, TwistingObserver, TwistingParams};

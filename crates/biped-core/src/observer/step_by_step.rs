@@ -25,7 +25,6 @@ use super::common::{
     twisting_pair,
 };
 use super::observability::{self, ObservabilityMap};
-use super::registry::{Measures, ObserverEntry};
 use super::{Measurement, ObserverDiagnostics, ObserverFault, StateObserver};
 use crate::robots::three_link::trig::TrigCache;
 use crate::robots::three_link::{BipedModel, StateVector};
@@ -307,23 +306,8 @@ impl Chain {
     }
 }
 
-/// Observer 2's registry entry.
-pub static ENTRY: ObserverEntry = ObserverEntry {
-    name: "step-by-step",
-    claim_id: "observer2",
-    label: "observer 2",
-    description: "step-by-step sliding-mode observer from the joint angles only, section IV.3, eqs. (31)-(46)",
-    measures: Measures::JointAngles,
-    scenario: "paper-step-by-step",
-    section: "observer.step_by_step",
-    build: |sc, x0| {
-        Ok(Box::new(StepByStepObserver::new(
-            sc.biped()?,
-            sc.observer.step_by_step,
-            *x0,
-        )?))
-    },
-};
+/// Its registry name.
+pub const NAME: &str = "step-by-step";
 
 /// Observer 2.
 #[derive(Clone, Debug)]
@@ -446,7 +430,7 @@ impl StepByStepObserver {
 
 impl StateObserver for StepByStepObserver {
     fn name(&self) -> &'static str {
-        ENTRY.name
+        NAME
     }
 
     fn uses_velocities(&self) -> bool {

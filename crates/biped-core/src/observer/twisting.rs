@@ -15,11 +15,9 @@ use super::common::{
 };
 use super::ekf::{MEASUREMENT_VARIANCE_FLOOR, MeasurementNoise};
 use super::observability::{self, ObservabilityMap};
-use super::registry::{Measures, ObserverEntry};
 use super::{Measurement, ObserverDiagnostics, ObserverFault, StateObserver};
 use crate::robots::three_link::trig::TrigCache;
 use crate::robots::three_link::{BipedModel, StateVector};
-use crate::scenario::{Scenario, ScenarioError};
 use nalgebra::{SVector, Vector2};
 use serde::{Deserialize, Serialize};
 
@@ -214,60 +212,33 @@ impl TwistingParams {
     }
 }
 
-/// Observer 1's registry entry.
-pub static ENTRY: ObserverEntry = ObserverEntry {
-    name: "smo",
-    claim_id: "observer1",
-    label: "observer 1",
-    description: "second-order sliding-mode (twisting) observer, section IV.2, eqs. (16)-(27)",
-    measures: Measures::JointAnglesAndVelocities,
-    scenario: "paper-smo",
-    section: "observer.smo",
-    build: |sc, x0| build(sc, x0, false),
-};
+/// Observer 1's registry name.
+pub const NAME: &str = "smo";
+/// Observer 1 with adapted twisting gains: its registry name.
+pub const NAME_ADAPTIVE: &str = "smo-adaptive";
 
-/// Observer 1 with its twisting gains adapted to the noise ([`AdaptiveGains`]): the paper's
-/// gains through the transient, shrinking once the velocity errors are within the sensor's
-/// accuracy band (issue 13, item 4d).
-pub static ENTRY_ADAPTIVE: ObserverEntry = ObserverEntry {
-    name: "smo-adaptive",
-    claim_id: "observer1_adaptive",
-    label: "observer 1, adaptive gains",
-    description: "observer 1 with the twisting gains adapted to the measurement noise \
-                  (Plestan, Shtessel, Bregeault & Poznyak 2010): the paper's gains in the \
-                  transient, smaller once the velocity error is within the sensor's accuracy",
-    measures: Measures::JointAnglesAndVelocities,
-    scenario: "paper-smo",
-    section: "observer.smo",
-    build: |sc, x0| build(sc, x0, true),
-};
-
-/// Observer 1 from a scenario; `adaptive` forces the gain adaptation on (`smo-adaptive`), which
-/// a scenario's `[observer.smo.adaptive]` also turns on for `smo`. An absent `ε` is matched to
-/// the scenario's sensor.
-fn build(
-    sc: &Scenario,
-    x0: &StateVector,
-    adaptive: bool,
-) -> Result<Box<dyn StateObserver>, ScenarioError> {
-    let mut params = sc.observer.smo;
-    if adaptive {
-        params.adaptive = Some(params.adaptive.unwrap_or_default());
+impl TwistingObserver {
+    /// Observer 1 as a scenario configures it: `adaptive` forces the gain adaptation on
+    /// (`smo-adaptive`), which `[observer.smo.adaptive]` also turns on for `smo`; an absent
+    /// adaptive `ε` is matched to the sensor, the standard deviation of its velocity error
+    /// (`noise.velocity`, [`MeasurementNoise`]).
+    pub fn configured(
+        model: BipedModel,
+        mut params: TwistingParams,
+        noise: &MeasurementNoise,
+        x0: StateVector,
+        adaptive: bool,
+    ) -> Result<Self, GainError> {
+        if adaptive {
+            params.adaptive = Some(params.adaptive.unwrap_or_default());
+        }
+        if let Some(a) = &mut params.adaptive {
+            a.epsilon.get_or_insert_with(|| noise.velocity.sqrt());
+        }
+        let mut obs = TwistingObserver::new(model, params, x0)?;
+        obs.adaptive_name = adaptive;
+        Ok(obs)
     }
-    if let Some(a) = &mut params.adaptive {
-        a.epsilon.get_or_insert_with(|| {
-            MeasurementNoise::from_sensor(
-                &sc.simulation.sensor,
-                sc.model.gear_ratio,
-                1.0 / sc.simulation.sample_rate,
-            )
-            .velocity
-            .sqrt()
-        });
-    }
-    let mut obs = TwistingObserver::new(sc.biped()?, params, *x0)?;
-    obs.adaptive_name = adaptive;
-    Ok(Box::new(obs))
 }
 
 /// Observer 1.
@@ -376,9 +347,9 @@ impl TwistingObserver {
 impl StateObserver for TwistingObserver {
     fn name(&self) -> &'static str {
         if self.adaptive_name {
-            ENTRY_ADAPTIVE.name
+            NAME_ADAPTIVE
         } else {
-            ENTRY.name
+            NAME
         }
     }
 

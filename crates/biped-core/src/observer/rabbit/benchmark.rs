@@ -7,7 +7,8 @@
 //! (+, +), (+, -), (-, +), (-, -) for `k mod 4` = 0..3 (masses, inertias, centres of mass;
 //! lengths unchanged). Each run is judged against the same plant's true-state loop.
 
-use super::registry::{RABBIT_OBSERVERS, RabbitEstimatorContext, RabbitObserverEntry};
+use crate::observer::registry::{EstimatorContext, EstimatorEntry};
+use crate::robots::rabbit::estimators::{RABBIT_OBSERVERS, RabbitObserverSettings};
 use crate::robots::rabbit::hzd::VirtualConstraints;
 use crate::robots::rabbit::{Rabbit, RabbitModel, RabbitParams, RabbitState};
 use crate::scenario::{RabbitScenario, ScenarioError};
@@ -144,7 +145,7 @@ fn run_one(
     sc: &RabbitScenario,
     s: &Setup,
     m: &RabbitMatrix,
-    estimator: Option<&RabbitObserverEntry>,
+    estimator: Option<&EstimatorEntry<Rabbit, RabbitObserverSettings>>,
     sensor: SensorConfig,
     friction: f64,
     error: f64,
@@ -155,8 +156,8 @@ fn run_one(
     let feedback = match estimator {
         None => Feedback::TrueState,
         Some(e) => {
-            let cx = RabbitEstimatorContext {
-                robot: &s.nominal,
+            let cx = EstimatorContext {
+                model: &s.nominal,
                 settings: &sc.observer,
                 sensor: &sensor,
                 sample_rate: m.sample_rate,

@@ -168,9 +168,9 @@ pub fn impact_with_jacobian(
 impl StateObserver<Rabbit> for RabbitEkf {
     fn name(&self) -> &'static str {
         if self.contact_height_var.is_some() {
-            super::registry::EKF_GEOMETRY.name
+            crate::observer::ekf::NAME_GEOMETRY
         } else {
-            super::registry::EKF.name
+            crate::observer::ekf::NAME
         }
     }
 

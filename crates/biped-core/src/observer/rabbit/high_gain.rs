@@ -130,7 +130,7 @@ impl RabbitHighGain {
 
 impl StateObserver<Rabbit> for RabbitHighGain {
     fn name(&self) -> &'static str {
-        super::registry::HIGH_GAIN.name
+        crate::observer::high_gain::NAME
     }
 
     fn uses_velocities(&self) -> bool {

@@ -10,7 +10,7 @@
 //!   variant with the double-support geometry as a pseudo-measurement at each contact;
 //! * [`geometry`]: `ψ` from the joint angles when both feet are on flat ground (the relation
 //!   `ekf-geometry` uses at each contact, in closed form);
-//! * [`registry`]: RABBIT's estimators by name.
+
 //!
 //! What is shared with the three-link robot's estimators is reused, not copied: the general
 //! model pieces of [`super::generic`], the Joseph update and the contact update of
@@ -22,5 +22,4 @@ pub mod ekf;
 pub mod geometry;
 pub mod high_gain;
 pub mod observability;
-pub mod registry;
 pub mod smo;

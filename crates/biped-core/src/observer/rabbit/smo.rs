@@ -138,7 +138,7 @@ impl RabbitSmo {
 
 impl StateObserver<Rabbit> for RabbitSmo {
     fn name(&self) -> &'static str {
-        super::registry::SMO.name
+        crate::observer::twisting::NAME
     }
 
     fn uses_velocities(&self) -> bool {

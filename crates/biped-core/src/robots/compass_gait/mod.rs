@@ -414,6 +414,23 @@ impl CompassGait {
     }
 }
 
+/// The passive compass gait has no estimator: nothing is fed back.
+impl crate::observer::registry::EstimatorSettings
+    for crate::observer::registry::NoEstimators<CompassGait>
+{
+    type Robot = CompassGait;
+    const ROBOT: &'static str = "compass-gait";
+
+    fn estimators()
+    -> &'static [&'static crate::observer::registry::EstimatorEntry<CompassGait, Self>] {
+        &[]
+    }
+
+    fn validate(&self, _dt: f64) -> Result<(), crate::observer::GainError> {
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
