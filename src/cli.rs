@@ -138,10 +138,16 @@ impl std::fmt::Debug for Progress {
 /// `biped benchmark`.
 #[derive(Args, Debug)]
 pub struct BenchmarkArgs {
-    /// The robot: three-link (the paper's biped, the default) or rabbit (RABBIT's estimators:
-    /// 5 sensor grades × 2 frictions × 2 model errors × 4 seeds, 60 steps at 1 kHz).
-    #[arg(long, value_name = "ROBOT", default_value = "three-link")]
-    pub robot: String,
+    /// The scenario whose robot's estimators are ranked (default paper-smo): paper-smo (the
+    /// three-link matrix, defined on section IV.2.1's scenario) or a RABBIT scenario (rabbit:
+    /// RABBIT's estimators, 5 sensor grades × 2 frictions × 2 model errors × 4 seeds, 60 steps
+    /// at 1 kHz, from the scenario's gait and gains).
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// The robot (an alias kept for scripts: `--robot rabbit` is `--scenario rabbit`,
+    /// `--robot three-link` is `--scenario paper-smo`).
+    #[arg(long, value_name = "ROBOT", conflicts_with_all = ["scenario", "config"])]
+    pub robot: Option<String>,
     /// A reduced matrix (ideal and the three encoder grades, 0 and 0.5 N·m, 2 seeds, 20 steps):
     /// seconds instead of minutes.
     #[arg(long)]

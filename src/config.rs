@@ -320,6 +320,9 @@ pub fn apply(sc: &mut Scenario, a: &LoopArgs) -> Result<FeedbackKind> {
     // (outputs' fingerprints) says what was computed.
     sc.feedback = kind;
     validate(sc)?;
+    let prepared = biped_core::prepared::RobotScenario::prepare(&*sc, kind)
+        .map_err(|e| bad_input(format!("scenario `{}`: {e}", sc.name)))?;
+    refuse_unread(a, &prepared)?;
     Ok(kind)
 }
 
@@ -444,6 +447,62 @@ pub fn refuse_sensor_options(a: &LoopArgs, seed_matters: bool) -> Result<()> {
         )));
     }
     Ok(())
+}
+
+/// Refuses the loop options that write what the prepared run `p` does not read, one rule for
+/// every robot and estimator, derived from `p`: the velocity options (`--velocities`,
+/// `--velocity-noise`, `--differentiator`) when the estimator reads the joint angles only,
+/// and the options of one estimator's table (`--singularity` sets `[observer.smo]`,
+/// `--discretization` `[observer.smo]` and `[observer.step_by_step]`) when the run's estimator
+/// reads another table. (With true-state feedback [`refuse_sensor_options`] has already refused
+/// every sensor and observer option.)
+pub fn refuse_unread<S: biped_core::prepared::RobotScenario>(
+    a: &LoopArgs,
+    p: &biped_core::prepared::Prepared<S>,
+) -> Result<()> {
+    let Some(section) = p.reads_section() else {
+        return Ok(());
+    };
+    let who = format!("--observer {}", p.feedback.name());
+    let mut unread: Vec<String> = Vec::new();
+    if !p.reads_velocities() {
+        for (name, given) in [
+            ("--velocities", a.velocities.is_some()),
+            ("--velocity-noise", a.velocity_noise.is_some()),
+            ("--differentiator", a.differentiator.is_some()),
+        ] {
+            if given {
+                unread.push(format!(
+                    "{name}: no effect with {who} (it reads the joint angles only)"
+                ));
+            }
+        }
+    }
+    for (name, given, tables) in [
+        (
+            "--singularity",
+            a.singularity.is_some(),
+            &["observer.smo"][..],
+        ),
+        (
+            "--discretization",
+            a.discretization.is_some(),
+            &["observer.smo", "observer.step_by_step"][..],
+        ),
+    ] {
+        if given && !tables.contains(&section) {
+            unread.push(format!(
+                "{name}: no effect with {who} (it sets [{}], which {} does not read)",
+                tables.join("], ["),
+                p.feedback.name()
+            ));
+        }
+    }
+    if unread.is_empty() {
+        Ok(())
+    } else {
+        Err(bad_input(unread.join("; ")))
+    }
 }
 
 /// Name of a feedback path as written on the command line.

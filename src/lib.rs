@@ -18,6 +18,7 @@ pub mod output;
 mod paper;
 mod record;
 mod report;
+pub mod robots;
 
 /// An error caused by the user's input: exit code 2.
 #[derive(Debug)]

@@ -81,10 +81,11 @@ fn the_benchmark_is_byte_identical_across_threads_and_shards() {
 
 #[test]
 fn the_real_robot_command_works_for_every_registered_estimator_and_the_true_state() {
-    // Issue 13: `simulate --observer NAME --velocities differentiated --encoder-counts 4096
-    // --model-error 0.05 --friction 0.5 --guard contact --seed K --steps 60 --json` for every
-    // registered NAME (a few steps here), and `--feedback true-state` on the same plant gives
-    // the reference walk.
+    // Issue 13: `simulate --observer NAME --encoder-counts 4096 --model-error 0.05 --friction
+    // 0.5 --guard contact --seed K --steps 60 --json` for every registered NAME (a few steps
+    // here), with `--velocities differentiated` (no tachometer) for the estimators that read
+    // velocities (the others refuse it: issue 22), and `--feedback true-state` on the same
+    // plant gives the reference walk.
     let dir = tempfile::tempdir().unwrap();
     let plant = [
         "--model-error",
@@ -99,16 +100,12 @@ fn the_real_robot_command_works_for_every_registered_estimator_and_the_true_stat
         "4",
         "--json",
     ];
-    for name in <biped_core::scenario::ObserverSettings as biped_core::observer::registry::EstimatorSettings>::names() {
-        let mut args = vec![
-            "simulate",
-            "--observer",
-            name,
-            "--velocities",
-            "differentiated",
-            "--encoder-counts",
-            "4096",
-        ];
+    for e in biped_core::scenario::OBSERVERS {
+        let name = e.name;
+        let mut args = vec!["simulate", "--observer", name, "--encoder-counts", "4096"];
+        if e.measures == biped_core::observer::registry::Measures::JointAnglesAndVelocities {
+            args.extend_from_slice(&["--velocities", "differentiated"]);
+        }
         args.extend_from_slice(&plant);
         let out = biped(dir.path(), "2").args(&args).assert().success();
         let v: serde_json::Value = serde_json::from_slice(&out.get_output().stdout).unwrap();

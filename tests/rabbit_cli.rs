@@ -127,8 +127,12 @@ fn simulate_walks_rabbit_60_steps_and_reports_its_gait() {
 #[test]
 fn rabbit_refuses_an_observer_it_lacks_and_bad_settings_by_name() {
     let dir = tempfile::tempdir().unwrap();
-    // The analyses run the loop on the true state only.
-    for cmd in ["return-map", "poincare", "basin"] {
+    // λ and the basin run RABBIT's loop on the true state only (their grids start on the zero
+    // dynamics). `return-map` takes an estimator, as on the three-link robot (issue 22): the
+    // estimation error joins the map's coordinates (19 of them with the EKF; about 3 minutes,
+    // so not run here: spectral radius 0.620918, the zero dynamics' δ², the error's
+    // eigenvalues below 1.1e-4).
+    for cmd in ["poincare", "basin"] {
         refused(
             dir.path(),
             &[cmd, "--scenario", "rabbit", "--observer", "ekf"],
@@ -160,10 +164,34 @@ fn rabbit_refuses_an_observer_it_lacks_and_bad_settings_by_name() {
         &["simulate", "--scenario", "rabbit", "--noise", "0.01"],
         &["--noise", "no effect with true-state feedback"],
     );
+    // A plant off the model (issue 22: `[plant]` is every robot's): the seed draws its signs,
+    // so it is kept on the true state, and the scenario as run records the plant.
+    let (v, _) = run_json(
+        dir.path(),
+        &[
+            "simulate",
+            "--scenario",
+            "rabbit",
+            "--model-error",
+            "0.05",
+            "--seed",
+            "2",
+            "--steps",
+            "3",
+            "--json",
+        ],
+    );
+    assert_eq!(v["outcome"], "walking", "{}", v["outcome_detail"]);
+    let (nominal, _) = run_json(
+        dir.path(),
+        &["simulate", "--scenario", "rabbit", "--steps", "3", "--json"],
+    );
+    assert_ne!(v["steps"][2]["duration"], nominal["steps"][2]["duration"]);
+    assert_ne!(v["fingerprint"], nominal["fingerprint"]);
     refused(
         dir.path(),
-        &["simulate", "--scenario", "rabbit", "--model-error", "0.05"],
-        &["--model-error", "no [plant]"],
+        &["simulate", "--scenario", "rabbit", "--model-error", "1.5"],
+        &["plant.model_error", "must be in [0, 1)"],
     );
     refused(
         dir.path(),
@@ -382,8 +410,6 @@ fn every_rabbit_estimator_feeds_the_loop_and_the_ekf_walks_on_encoders() {
             "4096",
             "--noise",
             "1e-5",
-            "--velocities",
-            "differentiated",
             "--steps",
             "6",
             "--sample-rate",
@@ -401,11 +427,12 @@ fn every_rabbit_estimator_feeds_the_loop_and_the_ekf_walks_on_encoders() {
 fn benchmark_ranks_rabbit_s_estimators_on_its_sensors() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("bench");
-    let (v, _) = run_json(
+    // The robot is the scenario's, as in every command (issue 22).
+    let (v, bytes) = run_json(
         dir.path(),
         &[
             "benchmark",
-            "--robot",
+            "--scenario",
             "rabbit",
             "--quick",
             "--json",
@@ -452,7 +479,19 @@ fn benchmark_ranks_rabbit_s_estimators_on_its_sensors() {
     );
     refused(
         dir.path(),
-        &["benchmark", "--robot", "rabbit", "--resume"],
+        &["benchmark", "--scenario", "rabbit", "--resume"],
         &["--resume", "not sharded or checkpointed"],
+    );
+    // `--robot` stays as an alias of the robot's built-in scenario, and says so.
+    let alias = biped(dir.path())
+        .args(["benchmark", "--robot", "rabbit", "--quick", "--json"])
+        .assert()
+        .success()
+        .get_output()
+        .clone();
+    assert_eq!(alias.stdout, bytes);
+    assert!(
+        String::from_utf8_lossy(&alias.stderr)
+            .contains("note: --robot rabbit is --scenario rabbit")
     );
 }

@@ -508,7 +508,7 @@ fn rabbit_run(
                 let mut rec = Recorder::new(record_every);
                 let summary = p.run(steps, &mut rec);
                 let recent = &rec.steps[rec.steps.len().saturating_sub(3)..];
-                let report = rabbit::report(
+                let report = biped::robots::rabbit::report(
                     &p,
                     &summary,
                     &rec.steps,

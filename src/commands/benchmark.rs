@@ -230,14 +230,45 @@ fn cost(m: &Matrix) -> Vec<Cost> {
         .collect()
 }
 
-/// `biped benchmark`: the sensor benchmark's matrix, its outputs.
+/// `biped benchmark`: the sensor benchmark's matrix of the scenario's robot, its outputs.
 pub fn run(a: &BenchmarkArgs) -> Result<()> {
-    match a.robot.as_str() {
-        "three-link" => {}
-        "rabbit" => return super::rabbit::benchmark(a),
-        r => {
+    let mut scenario = a.scenario.clone();
+    if let Some(r) = &a.robot {
+        // The robot is the scenario's, as in every other command; `--robot` names the built-in
+        // scenario of its robot.
+        let name = match r.as_str() {
+            "three-link" => "paper-smo",
+            "rabbit" => "rabbit",
+            r => {
+                return Err(crate::bad_input(format!(
+                    "--robot {r}: the benchmark has the robots three-link and rabbit (give the scenario instead: --scenario paper-smo or --scenario rabbit)"
+                )));
+            }
+        };
+        eprintln!(
+            "note: --robot {r} is --scenario {name} (the benchmark's robot is its scenario's)"
+        );
+        scenario.scenario = Some(name.to_string());
+    }
+    if scenario.scenario.is_none() && scenario.config.is_none() && scenario.value.is_none() {
+        scenario.scenario = Some("paper-smo".into());
+    }
+    match crate::config::load_any(&scenario)? {
+        biped_core::prepared::AnyScenario::ThreeLink(sc) => {
+            // The three-link matrix is defined on section IV.2.1's scenario (its gains, its
+            // initial state, its cells' plants): another scenario would not be read.
+            if *sc != biped_core::scenario::Scenario::paper_smo() {
+                return Err(crate::bad_input(format!(
+                    "scenario `{}`: the three-link benchmark's matrix is defined on paper-smo (section IV.2.1's gains and initial state); run it with --scenario paper-smo",
+                    sc.name
+                )));
+            }
+        }
+        biped_core::prepared::AnyScenario::Rabbit(sc) => return super::rabbit::benchmark(&sc, a),
+        biped_core::prepared::AnyScenario::CompassGait(sc) => {
             return Err(crate::bad_input(format!(
-                "--robot {r}: the benchmark has the robots three-link and rabbit"
+                "scenario `{}`: the compass gait is passive: it has no estimator to rank",
+                sc.name
             )));
         }
     }

@@ -2,21 +2,17 @@
 //! and `scenario`. It has no controller and no observer: nothing is fed back, and the output
 //! says so.
 
-use crate::cli::{BasinArgs, InspectArgs, LoopArgs, ReturnMapArgs, SimulateArgs};
+use crate::cli::{BasinArgs, InspectArgs, LoopArgs};
 use crate::fingerprint::{Provenance, RunRecord};
-use crate::output::{fmt_num, print_json, write_atomic, write_json};
-use crate::record::{RunRecorder, Steps, TrajectoryWriter};
+use crate::output::{fmt_num, write_atomic, write_json};
 use anyhow::Result;
 use biped_core::analysis::basin::{settled_since, walk_points};
-use biped_core::analysis::poincare::{ReturnMap, return_map_with};
 use biped_core::observer::registry::FeedbackPath;
 use biped_core::prepared::{Prepared, RobotScenario};
 use biped_core::robots::Robot;
 use biped_core::robots::compass_gait::{CompassGait, CompassState};
 use biped_core::scenario::CompassGaitScenario;
-use biped_core::simulate::{
-    LimitCycle, Outcome, Recorder, RunSummary, Sample, StartAt, StepRecord,
-};
+use biped_core::simulate::{LimitCycle, Outcome, Recorder, RunSummary, StartAt, StepRecord};
 use nalgebra::SVector;
 use serde::Serialize;
 
@@ -28,7 +24,7 @@ type Torque = SVector<f64, 0>;
 /// Refuses the loop options that have no meaning for a passive robot, naming each.
 fn refuse_loop_options(a: &LoopArgs) -> Result<()> {
     let mut given = Vec::new();
-    let checks: [(&str, bool); 14] = [
+    let checks: [(&str, bool); 13] = [
         (
             "--observer",
             a.observer.as_ref().is_some_and(|o| o.0.is_some()),
@@ -36,14 +32,17 @@ fn refuse_loop_options(a: &LoopArgs) -> Result<()> {
         ("--velocities", a.velocities.is_some()),
         ("--differentiator", a.differentiator.is_some()),
         ("--contact", a.contact.is_some()),
-        ("--model-error", a.model_error.is_some_and(|f| f != 0.0)),
         ("--singularity", a.singularity.is_some()),
         ("--discretization", a.discretization.is_some()),
         ("--friction", a.friction.is_some_and(|f| f != 0.0)),
         ("--noise", a.noise.is_some()),
         ("--velocity-noise", a.velocity_noise.is_some()),
         ("--encoder-counts", a.encoder_counts.is_some()),
-        ("--seed", a.seed.is_some()),
+        // The seed draws nothing but a model error's signs here.
+        (
+            "--seed",
+            a.seed.is_some() && a.model_error.is_none_or(|f| f == 0.0),
+        ),
         (
             "--feedback estimate",
             a.feedback == Some(crate::cli::FeedbackArg::Estimate),
@@ -71,6 +70,12 @@ fn refuse_loop_options(a: &LoopArgs) -> Result<()> {
 pub fn apply(sc: &CompassGaitScenario, a: &LoopArgs) -> Result<CompassGaitScenario> {
     refuse_loop_options(a)?;
     let mut sc = sc.clone();
+    if let Some(f) = a.model_error {
+        sc.plant.model_error = f;
+    }
+    if let Some(s) = a.seed {
+        sc.simulation.sensor.seed = s;
+    }
     if let Some(r) = a.sample_rate {
         if !(r.is_finite() && r > 0.0) {
             return Err(crate::bad_input(format!(
@@ -151,167 +156,6 @@ pub fn cycle_of(robot: &CompassGait, steps: &[StepRecord<CompassState>]) -> Opti
         pre_impact_state: last.x_minus.as_slice().to_vec(),
         post_impact_state: plus.as_slice().to_vec(),
     })
-}
-
-/// The JSON document of a compass-gait run (the biped's keys where they apply).
-#[derive(Serialize)]
-struct Report<'a> {
-    scenario: &'a str,
-    robot: &'static str,
-    feedback: &'static str,
-    outcome: &'static str,
-    outcome_detail: &'a Outcome,
-    steps_completed: usize,
-    steps: &'a Steps<CompassState>,
-    /// The period-one cycle if the last two steps' stance rates agree within 1e-9 rad/s; its
-    /// `step_length` is along the slope and `speed` is step length over period.
-    limit_cycle: Option<Cycle>,
-    final_state: Vec<f64>,
-    fingerprint: String,
-}
-
-/// Header of the compass gait's `trajectory.csv`, each column with its unit after the quantity
-/// (docs/conventions.md, "CSV columns").
-const TRAJECTORY_HEADER: [&str; 9] = [
-    "t_s",
-    "step",
-    "thetadot_stance_rad_per_s",
-    "thetadot_swing_rad_per_s",
-    "theta_stance_rad",
-    "theta_swing_rad",
-    "swing_foot_height_m",
-    "hip_height_m",
-    "energy_J",
-];
-
-fn trajectory_row(robot: &CompassGait, s: &Sample<CompassState, Torque>) -> Vec<f64> {
-    let pose = robot.pose(&s.x, &mut Default::default());
-    let mut r = vec![s.t, s.step as f64];
-    r.extend_from_slice(s.x.as_slice());
-    r.extend([
-        s.swing_foot_height,
-        pose.hip_height,
-        Robot::energy(robot, &s.x),
-    ]);
-    r
-}
-
-/// `biped simulate` on the compass gait.
-pub fn simulate(sc: &CompassGaitScenario, a: &SimulateArgs) -> Result<()> {
-    let sc = apply(sc, &a.run)?;
-    let p = prepared(&sc)?;
-    let robot = p.model.clone();
-    // Streamed and spooled as the three-link biped's run (`commands::simulate`).
-    let mut rec = RunRecorder::new(a.steps, a.out.as_deref());
-    if let Some(dir) = &a.out {
-        rec = rec.with_trajectory(TrajectoryWriter::create(
-            &dir.join("trajectory.csv"),
-            &TRAJECTORY_HEADER,
-            a.record_every,
-            Box::new(|s| trajectory_row(&robot, s)),
-        )?);
-    }
-    let summary = p.run(a.steps, &mut rec);
-    let steps = rec.finish()?;
-    let report = Report {
-        scenario: &sc.name,
-        robot: "compass-gait",
-        feedback: FEEDBACK,
-        outcome: summary.outcome.name(),
-        outcome_detail: &summary.outcome,
-        steps_completed: summary.steps_completed,
-        steps: &steps,
-        limit_cycle: cycle_of(&robot, steps.recent()),
-        final_state: summary.final_state.as_slice().to_vec(),
-        fingerprint: provenance(
-            "simulate",
-            &serde_json::json!({"steps": a.steps, "record_every": a.record_every}),
-            &sc,
-        )?
-        .fingerprint,
-    };
-    if let Some(dir) = &a.out {
-        write_json(&dir.join("summary.json"), &report)?;
-    }
-    if a.json {
-        print_json(&report)?;
-        return Ok(());
-    }
-    crate::outln!(
-        "scenario {} (compass gait; feedback: {FEEDBACK}): {} after {} step(s)",
-        sc.name,
-        report.outcome,
-        report.steps_completed
-    )?;
-    if summary.outcome != Outcome::Walking {
-        crate::outln!("  {}", summary.outcome.describe())?;
-    }
-    for r in steps.iter() {
-        let r = r?;
-        crate::outln!(
-            "step {:3}  T = {:.9} s  thetadot_stance- = {:+.9} rad/s  step length {:.9} m  impulse [t, n] = [{:+.4}, {:+.4}] N.s",
-            r.index,
-            r.duration,
-            r.thetadot1_minus,
-            r.step_length,
-            r.impulse[0],
-            r.impulse[1]
-        )?;
-    }
-    match &report.limit_cycle {
-        Some(c) => {
-            crate::outln!(
-                "limit cycle: period {:.12} s, step length along the slope {:.12} m, speed {:.12} m/s",
-                c.cycle.period,
-                c.cycle.step_length,
-                c.cycle.speed
-            )?;
-            crate::outln!("  pre-impact state  {:?}", c.pre_impact_state)?;
-            crate::outln!("  post-impact state {:?}", c.post_impact_state)?;
-        }
-        None => crate::outln!(
-            "{}",
-            crate::output::no_cycle_message(
-                &summary.outcome,
-                summary.steps_completed,
-                "last two steps' stance rates differ by more than 1e-9 rad/s"
-            )
-        )?,
-    }
-    Ok(())
-}
-
-/// `biped return-map` on the compass gait: the step-to-step map on the impact surface
-/// (coordinates `[θ̇_st, θ̇_sw, θ_st]` before impact), its fixed point by Newton iteration from
-/// the end of a 60-step walk, eigenvalues with a step study.
-pub fn return_map(sc: &CompassGaitScenario, a: &ReturnMapArgs) -> Result<()> {
-    let sc = apply(sc, &a.run)?;
-    let r = compass_return_map(&sc)?;
-    if a.json {
-        let prov = provenance("return-map", &serde_json::json!({}), &sc)?;
-        let out = super::poincare::ReturnMapOutput {
-            scenario: &sc.name,
-            feedback: FEEDBACK,
-            map: &r,
-            fingerprint: prov.fingerprint,
-            run: prov.run,
-        };
-        crate::outln!("{}", serde_json::to_string(&out)?)?;
-        return Ok(());
-    }
-    crate::outln!("compass gait return map (feedback: {FEEDBACK})")?;
-    super::poincare::print_return_map(&r)?;
-    Ok(())
-}
-
-fn compass_return_map(sc: &CompassGaitScenario) -> Result<ReturnMap> {
-    let p = prepared(sc)?;
-    let (_, rec) = walk(&p, 60);
-    let Some(last) = rec.steps.last() else {
-        anyhow::bail!("the compass gait did not walk a step from the scenario's initial state");
-    };
-    let make = || p.closed_loop();
-    Ok(return_map_with(&make, &last.x_minus))
 }
 
 /// Half-widths of the compass gait's basin grid (rad/s): the post-impact leg rates range over
@@ -498,23 +342,4 @@ pub fn inspect(sc: &CompassGaitScenario, a: &InspectArgs) -> Result<()> {
     let m = sc.robot_model()?;
     let rep = super::inspect::report::<_, 2, 0>(&m, &q, &qd)?;
     super::inspect::print(&rep, a.json, "compass gait (passive: B is empty)")
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_streamed_compass_trajectory_is_the_kept_one_byte_for_byte() {
-        let sc = CompassGaitScenario::drake();
-        let p = prepared(&sc).unwrap();
-        let robot = p.model.clone();
-        // 300 steps: more step records than the spool keeps in memory.
-        crate::record::assert_streamed_equals_kept(
-            &[3, 10],
-            &TRAJECTORY_HEADER,
-            &|s| trajectory_row(&robot, s),
-            &mut |hooks| p.run(300, hooks).steps_completed,
-        );
-    }
 }

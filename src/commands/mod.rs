@@ -10,6 +10,7 @@ pub mod observability;
 pub mod poincare;
 pub mod rabbit;
 mod reproduce;
+pub mod return_map;
 mod simulate;
 
 pub use simulate::check_args as check_simulate_args;
@@ -134,7 +135,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Gait(a) => gait::run(&a),
         Command::Observability(a) => observability::run(&a),
         Command::Poincare(a) => poincare::run(&a),
-        Command::ReturnMap(a) => poincare::run_return_map(&a),
+        Command::ReturnMap(a) => return_map::run(&a),
         Command::Basin(a) => basin::run(&a),
         Command::Merge(a) => {
             if a.dirs.first().is_some_and(|d| benchmark::is_benchmark(d)) {

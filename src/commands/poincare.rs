@@ -1,7 +1,7 @@
 //! `biped poincare` and `biped return-map` (section IV.2.2).
 
 use crate::checkpoint::{Checkpoint, Header};
-use crate::cli::{PoincareArgs, ReturnMapArgs};
+use crate::cli::PoincareArgs;
 use crate::config;
 use crate::fingerprint::{Provenance, RunRecord};
 use crate::output::{upgrade_csv_header, write_csv, write_json};
@@ -248,83 +248,6 @@ fn report(a: &PoincareArgs, out: &PoincareOutput) -> Result<()> {
                 _ => {}
             }
         }
-    }
-    Ok(())
-}
-
-/// `return-map --json`: the map with what determined it.
-#[derive(Debug, Serialize)]
-pub struct ReturnMapOutput<'a> {
-    /// The scenario's name.
-    pub scenario: &'a str,
-    /// The feedback path.
-    pub feedback: &'static str,
-    /// The map.
-    #[serde(flatten)]
-    pub map: &'a poincare::ReturnMap,
-    /// The fingerprint of `run`.
-    pub fingerprint: String,
-    /// What determined the map.
-    pub run: RunRecord,
-}
-
-/// `biped return-map`.
-pub fn run_return_map(a: &ReturnMapArgs) -> Result<()> {
-    let mut sc = match config::load_any(&a.scenario)? {
-        config::AnyScenario::ThreeLink(sc) => *sc,
-        config::AnyScenario::CompassGait(sc) => return super::compass::return_map(&sc, a),
-        config::AnyScenario::Rabbit(sc) => return super::rabbit::return_map(&sc, a),
-    };
-    // The same loop options, applied the same way, as every command that runs the loop: the
-    // default feedback is the scenario's.
-    let kind = config::apply(&mut sc, &a.run)?;
-    let r = poincare::return_map(&sc, kind)?;
-    if a.json {
-        let prov = Provenance::of(RunRecord::new(
-            "return-map",
-            config::feedback_name(kind),
-            &serde_json::json!({}),
-            &sc,
-        )?);
-        let out = ReturnMapOutput {
-            scenario: &sc.name,
-            feedback: config::feedback_name(kind),
-            map: &r,
-            fingerprint: prov.fingerprint,
-            run: prov.run,
-        };
-        crate::outln!("{}", serde_json::to_string(&out)?)?;
-    } else {
-        print_return_map(&r)?;
-    }
-    Ok(())
-}
-
-/// Prints a return map: fixed point, eigenvalues, step study.
-pub fn print_return_map(r: &poincare::ReturnMap) -> Result<()> {
-    if r.converged {
-        crate::outln!(
-            "fixed point {:?} (Newton: {} iterations, residual {:.1e})",
-            r.fixed_point,
-            r.iterations,
-            r.residual
-        )?;
-        crate::outln!("spectral radius {:.6}; eigenvalues:", r.spectral_radius)?;
-        for e in &r.eigenvalues {
-            crate::outln!(
-                "  {:+.6} {:+.6}i  (|.| = {:.6})",
-                e.re,
-                e.im,
-                e.re.hypot(e.im)
-            )?;
-        }
-        crate::outln!("step study [h, radius]: {:?}", r.step_study)?;
-    } else {
-        // No numbers dressed as a result: the reasons are the warnings below.
-        crate::outln!("no fixed point of the return map was found")?;
-    }
-    for w in &r.warnings {
-        crate::outln!("warning: {w}")?;
     }
     Ok(())
 }

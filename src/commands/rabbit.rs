@@ -5,19 +5,17 @@
 //! [`biped_core::scenario::RABBIT_OBSERVERS`] (`--observer NAME`, resolved against that list); the
 //! analyses run on the true state and refuse an estimator by name.
 
-use crate::cli::{BasinArgs, FeedbackArg, LoopArgs, PoincareArgs, ReturnMapArgs, SimulateArgs};
+use crate::cli::{BasinArgs, FeedbackArg, LoopArgs, PoincareArgs};
 use crate::fingerprint::{Provenance, RunRecord};
-use crate::output::{fmt_num, print_json, write_atomic, write_csv, write_json};
-use crate::record::{RunRecorder, TrajectoryWriter};
+use crate::output::{fmt_num, write_atomic, write_csv, write_json};
 use anyhow::Result;
 use biped_core::analysis::basin::{settled_since, walk_points};
-use biped_core::analysis::poincare::{LambdaMap, ReturnMap, lambda_map_with, return_map_with};
+use biped_core::analysis::poincare::{LambdaMap, lambda_map_with};
 use biped_core::prepared::{Prepared, RobotScenario};
 use biped_core::robots::Robot;
-use biped_core::robots::rabbit::{Rabbit, RabbitState, STATE_NAMES};
+use biped_core::robots::rabbit::RabbitState;
 use biped_core::scenario::{RabbitDerived, RabbitFeedback, RabbitScenario};
-use biped_core::simulate::{LimitCycle, Outcome, Recorder, Sample, StartAt, StepRecord};
-use nalgebra::Vector4;
+use biped_core::simulate::{Outcome, StartAt};
 use serde::Serialize;
 
 /// Applies the loop options to RABBIT's scenario: friction in the four actuated joints, the
@@ -32,11 +30,6 @@ pub fn apply(sc: &RabbitScenario, a: &LoopArgs) -> Result<(RabbitScenario, Rabbi
             "--singularity, --discretization: options of the three-link observers; RABBIT's are set in the scenario's [observer.*] tables",
         ));
     }
-    if a.model_error.is_some() {
-        return Err(crate::bad_input(
-            "--model-error: RABBIT's scenario has no [plant] (the plant is the model)",
-        ));
-    }
     if a.feedback == Some(FeedbackArg::Estimate) && a.observer.is_none() {
         return Err(crate::bad_input(format!(
             "--feedback estimate: scenario `{}` names no estimator; choose one with --observer ({})",
@@ -44,11 +37,15 @@ pub fn apply(sc: &RabbitScenario, a: &LoopArgs) -> Result<(RabbitScenario, Rabbi
             <biped_core::scenario::RabbitObserverSettings as biped_core::observer::registry::EstimatorSettings>::names().join(", ")
         )));
     }
+    let mut sc = sc.clone();
+    if let Some(f) = a.model_error {
+        sc.plant.model_error = f;
+    }
     let feedback = crate::config::feedback_of(a, RabbitFeedback::TrueState)?;
     if feedback == RabbitFeedback::TrueState {
-        crate::config::refuse_sensor_options(a, false)?;
+        // The seed also draws the plant's model error, which the true state does feel.
+        crate::config::refuse_sensor_options(a, sc.plant.model_error != 0.0)?;
     }
-    let mut sc = sc.clone();
     crate::config::apply_simulation(&mut sc.simulation, a)?;
     crate::config::validate_rabbit(&sc, &format!("scenario `{}`", sc.name))?;
     if sc.gait.is_none() {
@@ -100,7 +97,7 @@ pub struct OrbitReference {
     pub slope: f64,
 }
 
-fn orbit_reference(p: &Prepared<RabbitScenario>) -> OrbitReference {
+pub(crate) fn orbit_reference(p: &Prepared<RabbitScenario>) -> OrbitReference {
     let RabbitDerived {
         zero_dynamics: zd,
         orbit,
@@ -115,7 +112,7 @@ fn orbit_reference(p: &Prepared<RabbitScenario>) -> OrbitReference {
     }
 }
 
-fn provenance(
+pub(crate) fn provenance(
     command: &str,
     fb: RabbitFeedback,
     options: &impl Serialize,
@@ -129,285 +126,16 @@ fn provenance(
     )?))
 }
 
-/// One step's gait: period, step length, speed.
-#[derive(Debug, Clone, Copy, Serialize)]
-struct StepGait {
-    step: usize,
-    period_s: f64,
-    step_length_m: f64,
-    speed_m_per_s: f64,
-}
-
-/// The whole walk's gait.
-#[derive(Debug, Clone, Copy, Serialize)]
-struct OverallGait {
-    steps: usize,
-    /// From the first impact to the last (s).
-    time_s: f64,
-    /// Sum of the step lengths (m).
-    distance_m: f64,
-    /// Distance over time (m/s).
-    mean_speed_m_per_s: f64,
-    mean_period_s: f64,
-    mean_step_length_m: f64,
-}
-
-/// The JSON document of a RABBIT run (`biped simulate --json`; the Python package's
-/// `Run.json`), over the step records as the run keeps them (`T`: spooled, or in memory).
-#[derive(Debug, Serialize)]
-pub struct Report<'a, T: Serialize> {
-    scenario: &'a str,
-    robot: &'static str,
-    feedback: &'static str,
-    outcome: &'static str,
-    outcome_detail: &'a Outcome,
-    steps_completed: usize,
-    steps: &'a T,
-    /// Per step: period (s), step length (m), speed (m/s).
-    gait: Vec<StepGait>,
-    /// Over the walk.
-    overall: Option<OverallGait>,
-    /// The period-one cycle if the last two steps' `θ̇⁻` agree within 1e-6 rad/s.
-    limit_cycle: Option<LimitCycle>,
-    /// The gait's own orbit on the hybrid zero dynamics.
-    zero_dynamics_orbit: OrbitReference,
-    initial_state: Vec<f64>,
-    final_state: Vec<f64>,
-    fingerprint: String,
-}
-
-/// Header of RABBIT's `trajectory.csv`, each column with its unit (docs/conventions.md).
-fn trajectory_header() -> Vec<String> {
-    let mut h = vec!["t_s".to_string(), "step".to_string()];
-    for (i, n) in STATE_NAMES.iter().enumerate() {
-        h.push(format!("{n}_{}", if i < 5 { "rad_per_s" } else { "rad" }));
-    }
-    for n in ["hip1", "hip2", "knee1", "knee2"] {
-        h.push(format!("torque_{n}_N_m"));
-    }
-    for i in 1..=4 {
-        h.push(format!("y{i}_rad"));
-    }
-    h.extend(["swing_foot_height_m", "hip_height_m", "energy_J"].map(String::from));
-    h
-}
-
-fn trajectory_row(robot: &Rabbit, s: &Sample<RabbitState, Vector4<f64>>) -> Vec<f64> {
-    let pose = robot.pose(&s.x, &mut ());
-    let mut r = vec![s.t, s.step as f64];
-    r.extend_from_slice(s.x.as_slice());
-    r.extend_from_slice(s.torque.as_slice());
-    r.extend_from_slice(s.v.as_slice());
-    r.extend([
-        s.swing_foot_height,
-        pose.hip_height,
-        Robot::energy(robot, &s.x),
-    ]);
-    r
-}
-
 /// Applies the loop options and prepares the run (every refusal a bad input).
 pub fn prepare(sc: &RabbitScenario, a: &LoopArgs) -> Result<Prepared<RabbitScenario>> {
     let (scenario, feedback) = apply(sc, a)?;
     prepared(&scenario, feedback)
 }
 
-/// The report of a finished run, `records` its step records in order.
-pub fn report<'a, T: Serialize>(
-    p: &'a Prepared<RabbitScenario>,
-    summary: &'a biped_core::simulate::RunSummary<RabbitState>,
-    steps: &'a T,
-    records: impl Iterator<Item = Result<StepRecord<RabbitState>>>,
-    recent: &[StepRecord<RabbitState>],
-    (n_steps, record_every): (usize, usize),
-) -> Result<Report<'a, T>> {
-    let sc = &p.scenario;
-    let mut gait = Vec::with_capacity(summary.steps_completed);
-    for r in records {
-        let r = r?;
-        gait.push(StepGait {
-            step: r.index,
-            period_s: r.duration,
-            step_length_m: r.step_length,
-            speed_m_per_s: r.step_length / r.duration,
-        });
-    }
-    let overall = (!gait.is_empty()).then(|| {
-        let time: f64 = gait.iter().map(|g| g.period_s).sum();
-        let distance: f64 = gait.iter().map(|g| g.step_length_m).sum();
-        let n = gait.len() as f64;
-        OverallGait {
-            steps: gait.len(),
-            time_s: time,
-            distance_m: distance,
-            mean_speed_m_per_s: distance / time,
-            mean_period_s: time / n,
-            mean_step_length_m: distance / n,
-        }
-    });
-    Ok(Report {
-        scenario: &sc.name,
-        robot: "rabbit",
-        feedback: p.feedback.name(),
-        outcome: summary.outcome.name(),
-        outcome_detail: &summary.outcome,
-        steps_completed: summary.steps_completed,
-        steps,
-        gait,
-        overall,
-        limit_cycle: LimitCycle::detect(recent, 1e-6),
-        zero_dynamics_orbit: orbit_reference(p),
-        initial_state: p.x0.as_slice().to_vec(),
-        final_state: summary.final_state.as_slice().to_vec(),
-        fingerprint: provenance(
-            "simulate",
-            p.feedback,
-            &serde_json::json!({"steps": n_steps, "record_every": record_every}),
-            sc,
-        )?
-        .fingerprint,
-    })
-}
-
-/// `biped simulate` on RABBIT.
-pub fn simulate(sc: &RabbitScenario, a: &SimulateArgs) -> Result<()> {
-    let p = prepare(sc, &a.run)?;
-    let robot = p.model.clone();
-    let header = trajectory_header();
-    let header: Vec<&str> = header.iter().map(String::as_str).collect();
-    let mut rec = RunRecorder::new(a.steps, a.out.as_deref());
-    if let Some(dir) = &a.out {
-        rec = rec.with_trajectory(TrajectoryWriter::create(
-            &dir.join("trajectory.csv"),
-            &header,
-            a.record_every,
-            Box::new(|s| trajectory_row(&robot, s)),
-        )?);
-    }
-    let summary = p.run(a.steps, &mut rec);
-    let steps = rec.finish()?;
-    let report = report(
-        &p,
-        &summary,
-        &steps,
-        steps.iter(),
-        steps.recent(),
-        (a.steps, a.record_every),
-    )?;
-    let (sc, reference) = (&p.scenario, report.zero_dynamics_orbit);
-    if let Some(dir) = &a.out {
-        write_json(&dir.join("summary.json"), &report)?;
-    }
-    if a.json {
-        return print_json(&report);
-    }
-    crate::outln!(
-        "scenario {} (RABBIT) with {} feedback: {} after {} step(s)",
-        sc.name,
-        report.feedback,
-        report.outcome,
-        report.steps_completed
-    )?;
-    if summary.outcome != Outcome::Walking {
-        crate::outln!("  {}", summary.outcome.describe())?;
-    }
-    for r in steps.iter() {
-        let r = r?;
-        crate::outln!(
-            "step {:3}  T = {:.6} s  step length {:.6} m  speed {:.6} m/s  thetadot- = {:+.8} rad/s  |y| = {:.1e} rad  max |torque| {:.1} N.m",
-            r.index,
-            r.duration,
-            r.step_length,
-            r.step_length / r.duration,
-            r.thetadot1_minus,
-            r.output_norm_at_impact,
-            r.max_abs_torque
-        )?;
-    }
-    if let Some(o) = &report.overall {
-        crate::outln!(
-            "overall: {} steps, {:.6} m in {:.6} s: mean speed {:.6} m/s, mean period {:.6} s, mean step length {:.6} m",
-            o.steps,
-            o.distance_m,
-            o.time_s,
-            o.mean_speed_m_per_s,
-            o.mean_period_s,
-            o.mean_step_length_m
-        )?;
-    }
-    match report.limit_cycle {
-        Some(c) => crate::outln!(
-            "limit cycle: thetadot- = {:.8} rad/s, period {:.6} s, step length {:.6} m, speed {:.6} m/s",
-            c.thetadot1_minus,
-            c.period,
-            c.step_length,
-            c.speed
-        )?,
-        None => crate::outln!(
-            "{}",
-            crate::output::no_cycle_message(
-                &summary.outcome,
-                report.steps_completed,
-                "last two steps differ by more than 1e-6 rad/s"
-            )
-        )?,
-    }
-    crate::outln!(
-        "the gait's zero-dynamics orbit: period {:.6} s, step length {:.6} m, speed {:.6} m/s, thetadot- = {:.8} rad/s",
-        reference.period_s,
-        reference.step_length_m,
-        reference.speed_m_per_s,
-        reference.thetadot_minus_rad_per_s
-    )?;
-    Ok(())
-}
-
 /// Steps walked from the scenario's initial state before an analysis starts from the last
 /// pre-impact state (the loop contracts by about `δ² ≈ 0.62` a step: 40 steps bring a push
 /// of the built-in size to rounding).
 const WARMUP_STEPS: usize = 40;
-
-/// The full return map of RABBIT's loop at its fixed point (section coordinates
-/// `[δ̇1, δ̇2, κ̇1, κ̇2, ψ̇, δ1, δ2, κ1, ψ]`, 9: the swing knee is fixed by the guard), from the
-/// end of a 40-step walk.
-pub fn rabbit_return_map(p: &Prepared<RabbitScenario>) -> Result<ReturnMap> {
-    let mut rec = Recorder::<RabbitState, Vector4<f64>>::new(0);
-    let s = p.run(WARMUP_STEPS, &mut rec);
-    let Some(last) = rec.steps.last() else {
-        anyhow::bail!(
-            "scenario `{}`: the walk from the initial state ends before its first impact: {}",
-            p.scenario.name,
-            s.outcome.describe()
-        );
-    };
-    let make = || p.closed_loop();
-    Ok(return_map_with(&make, &last.x_minus))
-}
-
-/// `biped return-map` on RABBIT.
-pub fn return_map(sc: &RabbitScenario, a: &ReturnMapArgs) -> Result<()> {
-    const COMMAND: &str = "return-map";
-    let (sc, fb) = apply_true_state(sc, &a.run, COMMAND)?;
-    let r = rabbit_return_map(&prepared(&sc, fb)?)?;
-    if a.json {
-        let prov = provenance("return-map", fb, &serde_json::json!({}), &sc)?;
-        let out = super::poincare::ReturnMapOutput {
-            scenario: &sc.name,
-            feedback: fb.name(),
-            map: &r,
-            fingerprint: prov.fingerprint,
-            run: prov.run,
-        };
-        crate::outln!("{}", serde_json::to_string(&out)?)?;
-        return Ok(());
-    }
-    crate::outln!(
-        "RABBIT return map (feedback: {}; coordinates [ddelta1, ddelta2, dkappa1, dkappa2, dpsi, delta1, delta2, kappa1, psi] before impact)",
-        fb.name()
-    )?;
-    super::poincare::print_return_map(&r)?;
-    Ok(())
-}
 
 /// λ of the gait's hybrid zero dynamics, [`biped_core::robots::rabbit::hzd::ZeroDynamics`]:
 /// what the closed loop's λ is compared with.
@@ -775,31 +503,30 @@ pub fn basin(sc: &RabbitScenario, a: &BasinArgs) -> Result<()> {
     Ok(())
 }
 
-/// `biped benchmark --robot rabbit`: the sensor matrix of
-/// [`biped_core::observer::rabbit::benchmark`] on the built-in scenario (`--quick`: one seed on
+/// `biped benchmark --scenario rabbit` (or a RABBIT scenario file): the sensor matrix of
+/// [`biped_core::observer::rabbit::benchmark`] on that scenario (`--quick`: one seed on
 /// the nominal plant, 20 steps), as a table, JSON, or `rabbit-benchmark.csv` and `.json` in
 /// `--out`. Not sharded or checkpointed (minutes, not hours).
-pub fn benchmark(a: &crate::cli::BenchmarkArgs) -> Result<()> {
+pub fn benchmark(sc: &RabbitScenario, a: &crate::cli::BenchmarkArgs) -> Result<()> {
     use biped_core::observer::rabbit::benchmark::{RabbitMatrix, run_matrix};
     if a.shard.is_some() || a.resume {
         return Err(crate::bad_input(
             "--shard, --resume: RABBIT's benchmark is not sharded or checkpointed (it takes minutes); drop them",
         ));
     }
-    let sc = RabbitScenario::rabbit();
     let m = if a.quick {
         RabbitMatrix::nominal(20)
     } else {
         RabbitMatrix::full()
     };
     let started = std::time::Instant::now();
-    let cells = run_matrix(&sc, &m).map_err(|e| anyhow::anyhow!("RABBIT's benchmark: {e}"))?;
+    let cells = run_matrix(sc, &m).map_err(|e| anyhow::anyhow!("RABBIT's benchmark: {e}"))?;
     super::report_rate("benchmark", m.runs(), started.elapsed());
     let prov = provenance(
         "benchmark",
         RabbitFeedback::TrueState,
         &serde_json::json!({"robot": "rabbit", "quick": a.quick}),
-        &sc,
+        sc,
     )?;
     let out = serde_json::json!({
         "robot": "rabbit",
@@ -879,26 +606,4 @@ pub fn benchmark(a: &crate::cli::BenchmarkArgs) -> Result<()> {
         )?;
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_streamed_rabbit_trajectory_is_the_kept_one_byte_for_byte() {
-        let sc = RabbitScenario::rabbit();
-        let p = sc.prepare(RabbitFeedback::TrueState).unwrap();
-        let robot = p.model.clone();
-        let mut lp = p.closed_loop();
-        let x0 = p.x0;
-        let header = trajectory_header();
-        let header: Vec<&str> = header.iter().map(String::as_str).collect();
-        crate::record::assert_streamed_equals_kept(
-            &[50],
-            &header,
-            &|s| trajectory_row(&robot, s),
-            &mut |hooks| lp.run(&x0, 3, hooks).steps_completed,
-        );
-    }
 }

@@ -6,7 +6,9 @@
 //! run of `biped-core`.
 
 use anyhow::{Context, Result};
-use biped_core::analysis::poincare::{LambdaMap, ReturnMap, lambda_map_with};
+use biped_core::analysis::poincare::{
+    LambdaMap, RETURN_MAP_WARMUP, ReturnMap, lambda_map_with, return_map_of,
+};
 pub use biped_core::observer::rabbit::benchmark::grades;
 use biped_core::observer::rabbit::benchmark::{RabbitCell, RabbitMatrix, run_matrix};
 use biped_core::prepared::RobotScenario;
@@ -176,7 +178,10 @@ pub fn compute(quick: bool) -> Result<RabbitComputed> {
                         walk_steps(quick),
                     )
                 },
-                || crate::commands::rabbit::rabbit_return_map(&truth),
+                || {
+                    return_map_of(&sc, RabbitFeedback::TrueState, RETURN_MAP_WARMUP)
+                        .map_err(anyhow::Error::from)
+                },
             )
         },
         || {

@@ -165,6 +165,24 @@ impl<S: RobotScenario> Prepared<S> {
         &*self.controller
     }
 
+    /// The estimator (as built), if the run feeds one back.
+    pub fn observer(&self) -> Option<&dyn crate::observer::StateObserver<S::Robot>> {
+        self.observer
+            .as_deref()
+            .map(|o| o as &dyn crate::observer::StateObserver<S::Robot>)
+    }
+
+    /// Whether the run reads the joint velocities the sensor gives (measured or
+    /// differentiated): only an estimator that uses them does.
+    pub fn reads_velocities(&self) -> bool {
+        self.observer().is_some_and(|o| o.uses_velocities())
+    }
+
+    /// The scenario table of the estimator's settings the run reads (`observer.smo`), if any.
+    pub fn reads_section(&self) -> Option<&'static str> {
+        self.feedback.observer().map(|e| e.section)
+    }
+
     /// Walks `steps` steps from the scenario's initial state and estimate on a new loop.
     pub fn run(
         &self,

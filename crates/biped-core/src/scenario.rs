@@ -120,12 +120,80 @@ pub struct Scenario {
     pub plant: Plant,
 }
 
-/// The physical robot when it is not the model the controller and the estimators use.
+/// A robot's parameters as a model error scales them ([`Plant`]): the legs' and the torso's
+/// masses, inertias and centre-of-mass distances (lengths, gears and gravity stay).
+pub trait ModelErrorParams: Clone + Serialize + serde::de::DeserializeOwned {
+    /// Multiplies the legs' masses, inertias and centre-of-mass distances by `legs` and the
+    /// torso's (the compass gait's hip mass) by `torso`.
+    fn scale_model(&mut self, legs: f64, torso: f64);
+    /// Checks every parameter, naming the field.
+    fn validate_params(&self) -> Result<(), ModelError>;
+}
+
+impl ModelErrorParams for BipedParams {
+    fn scale_model(&mut self, kl: f64, kt: f64) {
+        let p = self;
+        for v in [
+            &mut p.m1, &mut p.m2, &mut p.s1, &mut p.s2, &mut p.i1, &mut p.i2,
+        ] {
+            *v *= kl;
+        }
+        for v in [&mut p.m3, &mut p.s3, &mut p.i3] {
+            *v *= kt;
+        }
+    }
+    fn validate_params(&self) -> Result<(), ModelError> {
+        self.validate()
+    }
+}
+
+impl ModelErrorParams for crate::robots::rabbit::RabbitParams {
+    fn scale_model(&mut self, kl: f64, kt: f64) {
+        let p = self;
+        for v in [&mut p.torso_mass, &mut p.torso_inertia, &mut p.torso_com] {
+            *v *= kt;
+        }
+        for v in [
+            &mut p.thigh_mass,
+            &mut p.thigh_inertia,
+            &mut p.thigh_com,
+            &mut p.shin_mass,
+            &mut p.shin_inertia,
+            &mut p.shin_com,
+        ] {
+            *v *= kl;
+        }
+    }
+    fn validate_params(&self) -> Result<(), ModelError> {
+        self.validate()
+    }
+}
+
+impl ModelErrorParams for crate::robots::compass_gait::CompassGaitParams {
+    /// The compass gait's legs are point masses on massless rods (no inertia); its hip mass
+    /// plays the torso's part.
+    fn scale_model(&mut self, kl: f64, kt: f64) {
+        self.mass_leg *= kl;
+        self.center_of_mass_leg *= kl;
+        self.mass_hip *= kt;
+    }
+    fn validate_params(&self) -> Result<(), ModelError> {
+        self.validate().map_err(|e| ModelError::InvalidParameter {
+            field: "model",
+            value: f64::NAN,
+            reason: e.to_string(),
+        })
+    }
+}
+
+/// The physical robot when it is not the model the controller and the estimators use, for
+/// every robot with a model.
 ///
 /// The plant's parameters are the model's with, first, the masses, inertias and centre-of-mass
 /// distances multiplied by `1 ± model_error` (one sign for both legs, which stay equal, one for
-/// the torso, drawn from `simulation.sensor.seed`), then every key of `[plant]` other than
-/// `model_error` set as given (any key of `[model]`: `[plant] m3 = 17.0`).
+/// the torso, drawn from `simulation.sensor.seed`; [`ModelErrorParams::scale_model`]), then
+/// every key of `[plant]` other than `model_error` set as given (any key of `[model]`:
+/// `[plant] m3 = 17.0`).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Plant {
@@ -152,7 +220,7 @@ impl Plant {
     }
 
     /// The plant's parameters from the model's `model` and the seed of the error signs.
-    pub fn params(&self, model: &BipedParams, seed: u64) -> Result<BipedParams, ModelError> {
+    pub fn params<P: ModelErrorParams>(&self, model: &P, seed: u64) -> Result<P, ModelError> {
         let bad = |field: &'static str, value: f64, reason: String| ModelError::InvalidParameter {
             field,
             value,
@@ -169,13 +237,8 @@ impl Plant {
         let (legs, torso) = Self::error_signs(seed);
         let (kl, kt) = (1.0 + legs * f, 1.0 + torso * f);
         let mut p = model.clone();
-        for v in [
-            &mut p.m1, &mut p.m2, &mut p.s1, &mut p.s2, &mut p.i1, &mut p.i2,
-        ] {
-            *v *= kl;
-        }
-        for v in [&mut p.m3, &mut p.s3, &mut p.i3] {
-            *v *= kt;
+        if f != 0.0 {
+            p.scale_model(kl, kt);
         }
         if self.overrides.is_empty() {
             return Ok(p);
@@ -184,7 +247,13 @@ impl Plant {
         // is accepted and nothing else is.
         let mut table = match serde_json::to_value(&p) {
             Ok(serde_json::Value::Object(m)) => m,
-            _ => unreachable!("BipedParams serialises as a table"),
+            _ => {
+                return Err(bad(
+                    "plant",
+                    f64::NAN,
+                    "the model's parameters are not a table".into(),
+                ));
+            }
         };
         for (k, v) in &self.overrides {
             match table.get_mut(k) {
@@ -458,6 +527,29 @@ impl RobotScenario for Scenario {
     }
 }
 
+/// The plant's parameters of a scenario (its `[plant]` applied to its `[model]`), with a bad
+/// parameter named as the plant's.
+fn plant_params<P: ModelErrorParams>(
+    plant: &Plant,
+    model: &P,
+    seed: u64,
+) -> Result<P, ScenarioError> {
+    let p = plant.params(model, seed)?;
+    p.validate_params().map_err(|e| match e {
+        ModelError::InvalidParameter {
+            field,
+            value,
+            reason,
+        } => ModelError::InvalidParameter {
+            field,
+            value,
+            reason: format!("{reason} (in the plant: [model] with [plant] applied)"),
+        },
+        e => e,
+    })?;
+    Ok(p)
+}
+
 /// Refuses an initial state no robot can be in: the hip below the ground. `key` names the state
 /// in `[initial]`. The swing foot is not judged here: the paper's own initial state (IV.2.1) has
 /// it 6.6 cm under the ground, because its impact condition is an angle (`δ2 + ψ = δ2f + ψ_d`)
@@ -528,6 +620,10 @@ pub struct CompassGaitScenario {
     pub simulation: SimConfig,
     /// Initial state.
     pub initial: CompassInitial,
+    /// The plant, when it differs from `model` ([`Plant`]: the legs' masses and centres of
+    /// mass and the hip mass scaled by `1 ± model_error`, overrides by `[model]` key).
+    #[serde(default, skip_serializing_if = "Plant::is_nominal")]
+    pub plant: Plant,
 }
 
 impl CompassGaitScenario {
@@ -548,6 +644,7 @@ impl CompassGaitScenario {
                 state: drake_compass_state(),
                 at: crate::simulate::StartAt::Swing,
             },
+            plant: Plant::default(),
         }
     }
 
@@ -626,8 +723,16 @@ impl RobotScenario for CompassGaitScenario {
         self.validate()?;
         let model = self.robot_model()?;
         let x0 = self.initial_state();
+        let plant = match self.plant.is_nominal() {
+            true => model.clone(),
+            false => crate::robots::compass_gait::CompassGait::new(plant_params(
+                &self.plant,
+                &self.model,
+                self.simulation.sensor.seed,
+            )?)?,
+        };
         let parts = Parts {
-            plant: model.clone(),
+            plant,
             model,
             start: self.initial.at,
             x0,
@@ -720,6 +825,11 @@ pub struct RabbitScenario {
     /// `simulation.sensor`.
     #[serde(default)]
     pub observer: RabbitObserverSettings,
+    /// The plant, when it differs from `model` (the controller and the estimators always use
+    /// `model`): a relative model error and parameter overrides, as the three-link robot's
+    /// ([`Plant`]).
+    #[serde(default, skip_serializing_if = "Plant::is_nominal")]
+    pub plant: Plant,
 }
 
 /// RABBIT's gait as a scenario stores it: what `biped gait` was asked for and the free Bézier
@@ -828,6 +938,7 @@ impl RabbitScenario {
             simulation: SimConfig::default(),
             initial: RabbitInitial::default(),
             observer: Default::default(),
+            plant: Plant::default(),
         }
     }
 
@@ -1059,8 +1170,14 @@ impl RobotScenario for RabbitScenario {
             virtual_constraints.clone(),
             self.controller,
         )?;
+        let plant = match self.plant.is_nominal() {
+            true => model.clone(),
+            false => crate::robots::rabbit::Rabbit::new(crate::robots::rabbit::RabbitModel::new(
+                plant_params(&self.plant, &self.model, self.simulation.sensor.seed)?,
+            )?),
+        };
         let parts = Parts {
-            plant: model.clone(),
+            plant,
             model,
             start: StartAt::BeforeImpact,
             x0,

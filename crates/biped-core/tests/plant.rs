@@ -122,3 +122,65 @@ fn the_controller_keeps_the_nominal_model_so_decoupling_is_no_longer_exact() {
         td(&matched)
     );
 }
+
+/// `[plant]` is every robot's (issue 22): on RABBIT the legs' (thighs' and shins') and the
+/// torso's masses, inertias and centres of mass scale by `1 ± F`, with the signs of the same
+/// seed as on the three-link robot; the controller and the estimators keep the model; the
+/// sensor benchmark's plant of the same signs is the same plant.
+#[test]
+fn rabbit_and_the_compass_gait_have_a_plant_too() {
+    use biped_core::prepared::RobotScenario;
+    use biped_core::robots::Robot;
+    use biped_core::scenario::{CompassGaitScenario, RabbitFeedback, RabbitScenario};
+    let f = 0.05;
+    for seed in 0..4 {
+        let mut sc = RabbitScenario::rabbit();
+        sc.plant.model_error = f;
+        sc.simulation.sensor.seed = seed;
+        let p = sc.prepare(RabbitFeedback::TrueState).unwrap();
+        let (legs, torso) = Plant::error_signs(seed);
+        let (nominal, plant) = (p.model.model().params(), p.plant.model().params());
+        assert_eq!(plant.torso_mass, nominal.torso_mass * (1.0 + torso * f));
+        assert_eq!(
+            plant.torso_inertia,
+            nominal.torso_inertia * (1.0 + torso * f)
+        );
+        assert_eq!(plant.thigh_com, nominal.thigh_com * (1.0 + legs * f));
+        assert_eq!(plant.shin_mass, nominal.shin_mass * (1.0 + legs * f));
+        assert_eq!(plant.shin_length, nominal.shin_length);
+        assert_eq!(plant.gear_ratio, nominal.gear_ratio);
+        // The benchmark's plant for the seed whose signs are these.
+        let k = match (legs > 0.0, torso > 0.0) {
+            (true, true) => 0,
+            (true, false) => 1,
+            (false, true) => 2,
+            (false, false) => 3,
+        };
+        let bench = biped_core::observer::rabbit::benchmark::plant(nominal, f, k).unwrap();
+        assert_eq!(bench.model().params(), plant, "seed {seed}");
+        // The feedback walks the plant it does not know (5 % is within its reach).
+        let mut rec = Recorder::new(0);
+        let s = p.run(6, &mut rec);
+        assert_eq!(s.outcome, Outcome::Walking, "seed {seed}");
+        let mut nominal_sc = sc.clone();
+        nominal_sc.plant = Plant::default();
+        let nominal_walk = nominal_sc.prepare(RabbitFeedback::TrueState).unwrap();
+        let mut rec0 = Recorder::new(0);
+        nominal_walk.run(6, &mut rec0);
+        assert_ne!(rec.steps[5].duration, rec0.steps[5].duration, "seed {seed}");
+    }
+    let mut sc = CompassGaitScenario::drake();
+    sc.plant.model_error = f;
+    let p = sc
+        .prepare(biped_core::observer::registry::FeedbackPath::TrueState)
+        .unwrap();
+    let (legs, torso) = Plant::error_signs(sc.simulation.sensor.seed);
+    let plant = p.plant.params();
+    assert_eq!(plant.mass_leg, p.model.params().mass_leg * (1.0 + legs * f));
+    assert_eq!(
+        plant.mass_hip,
+        p.model.params().mass_hip * (1.0 + torso * f)
+    );
+    assert_eq!(plant.length_leg, p.model.params().length_leg);
+    let _ = Robot::name(&p.plant);
+}

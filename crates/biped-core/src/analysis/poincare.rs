@@ -7,6 +7,7 @@
 //! `T_O ≤ T_C < T_I`. Then `λ(θ̂̇1(T_I¹)) = θ̂̇1(T_I²)`.
 
 use super::MakeLoop;
+use crate::observer::registry::FeedbackPath;
 use crate::prepared::RobotScenario;
 use crate::robots::three_link::{Gait, State, StateVector};
 use crate::robots::{OdeState, Robot};
@@ -728,14 +729,32 @@ pub fn return_map_with<R: Robot>(make: &MakeLoop<'_, R>, x_start_minus: &R::Stat
     }
 }
 
-/// The full return map of the scenario's loop, from the end of a 40-step true-state walk.
+/// Steps of the true-state walk from the scenario's initial state that a return map starts
+/// from the end of (the paper's loop contracts by about 0.25 a step, RABBIT's by about `δ²
+/// ≈ 0.62`: 40 steps bring their initial pushes to rounding).
+pub const RETURN_MAP_WARMUP: usize = 40;
+
+/// The full return map of the three-link scenario's loop ([`return_map_of`] after
+/// [`RETURN_MAP_WARMUP`] steps).
 pub fn return_map(sc: &Scenario, kind: FeedbackKind) -> Result<ReturnMap, ScenarioError> {
-    let mut lp = sc.closed_loop(FeedbackKind::TrueState)?;
-    let mut rec = Recorder::new(0);
-    lp.run(&sc.initial_true().to_vector(), 40, &mut rec);
+    return_map_of(sc, kind, RETURN_MAP_WARMUP)
+}
+
+/// The full return map of any robot's scenario on the feedback path `kind`
+/// ([`return_map_with`]), from the last pre-impact state of a `warmup`-step walk on the true
+/// state from the scenario's initial state. A walk that ends before its first impact is a
+/// reported outcome: no fixed point, with the reason among the warnings.
+pub fn return_map_of<S: RobotScenario>(
+    sc: &S,
+    kind: FeedbackPath<S::Estimators>,
+    warmup: usize,
+) -> Result<ReturnMap, ScenarioError> {
+    let truth = sc.prepare(FeedbackPath::TrueState)?;
+    let mut rec = Recorder::<<S::Robot as Robot>::State, <S::Robot as Robot>::Torque>::new(0);
+    truth.run(warmup, &mut rec);
     let Some(last) = rec.steps.last() else {
         return Ok(ReturnMap {
-            fixed_point: vec![f64::NAN; 6],
+            fixed_point: vec![f64::NAN; truth.x0.as_slice().len()],
             iterations: 0,
             residual: f64::INFINITY,
             eigenvalues: vec![],

@@ -105,15 +105,9 @@ pub fn plant(nominal: &RabbitParams, error: f64, seed: u64) -> Result<Rabbit, Sc
     };
     let (fl, ft) = (1.0 + sl * error, 1.0 + st * error);
     let mut p = nominal.clone();
-    p.torso_mass *= ft;
-    p.torso_inertia *= ft;
-    p.torso_com *= ft;
-    p.thigh_mass *= fl;
-    p.thigh_inertia *= fl;
-    p.thigh_com *= fl;
-    p.shin_mass *= fl;
-    p.shin_inertia *= fl;
-    p.shin_com *= fl;
+    // The scaling of a scenario's `[plant] model_error` (`Plant::params`), with this matrix's
+    // own signs: the four seeds cover the four sign pairs.
+    crate::scenario::ModelErrorParams::scale_model(&mut p, fl, ft);
     Ok(Rabbit::new(RabbitModel::new(p)?))
 }
 
