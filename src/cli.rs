@@ -246,7 +246,7 @@ pub struct ScenarioArgs {
     /// A scenario given as a value, not on the command line (the Python package's): it is
     /// validated as a file's would be and takes the place of `--scenario` and `--config`.
     #[arg(skip)]
-    pub value: Option<crate::config::AnyScenario>,
+    pub value: Option<biped_core::scenario::AnyScenario>,
 }
 
 /// Feedback path.
@@ -462,7 +462,7 @@ pub struct InspectArgs {
     pub config: Option<PathBuf>,
     /// A scenario given as a value (see [`ScenarioArgs::value`]).
     #[arg(skip)]
-    pub value: Option<crate::config::AnyScenario>,
+    pub value: Option<biped_core::scenario::AnyScenario>,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,

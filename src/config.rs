@@ -23,7 +23,7 @@ pub fn builtin_names() -> Vec<&'static str> {
     v
 }
 
-pub use biped_core::prepared::AnyScenario;
+pub use biped_core::scenario::AnyScenario;
 
 /// The refusal of a command RABBIT does not have (the three-link biped's observability maps and
 /// sensor benchmark): a bad-input error naming the scenario, the command and what RABBIT has.

@@ -287,3 +287,10 @@ pub fn progress_bar(len: u64, template: &str) -> indicatif::ProgressBar {
     );
     bar
 }
+
+/// Header of lambda.csv, each quantity with its unit (docs/conventions.md, "CSV columns").
+pub const LAMBDA_HEADER: [&str; 3] = [
+    "thetadot1_initial_rad_per_s",
+    "thetadot1_rad_per_s",
+    "lambda_rad_per_s",
+];

@@ -254,7 +254,7 @@ pub fn run(a: &BenchmarkArgs) -> Result<()> {
         scenario.scenario = Some("paper-smo".into());
     }
     match crate::config::load_any(&scenario)? {
-        biped_core::prepared::AnyScenario::ThreeLink(sc) => {
+        biped_core::scenario::AnyScenario::ThreeLink(sc) => {
             // The three-link matrix is defined on section IV.2.1's scenario (its gains, its
             // initial state, its cells' plants): another scenario would not be read.
             if *sc != biped_core::scenario::Scenario::paper_smo() {
@@ -264,8 +264,8 @@ pub fn run(a: &BenchmarkArgs) -> Result<()> {
                 )));
             }
         }
-        biped_core::prepared::AnyScenario::Rabbit(sc) => return super::rabbit::benchmark(&sc, a),
-        biped_core::prepared::AnyScenario::CompassGait(sc) => {
+        biped_core::scenario::AnyScenario::Rabbit(sc) => return super::rabbit::benchmark(&sc, a),
+        biped_core::scenario::AnyScenario::CompassGait(sc) => {
             return Err(crate::bad_input(format!(
                 "scenario `{}`: the compass gait is passive: it has no estimator to rank",
                 sc.name

@@ -2,7 +2,7 @@
 //! and `scenario`. It has no controller and no observer: nothing is fed back, and the output
 //! says so.
 
-use crate::cli::{BasinArgs, InspectArgs, LoopArgs};
+use crate::cli::{BasinArgs, LoopArgs};
 use crate::fingerprint::{Provenance, RunRecord};
 use crate::output::{fmt_num, write_atomic, write_json};
 use anyhow::Result;
@@ -333,13 +333,4 @@ pub fn basin(sc: &CompassGaitScenario, a: &BasinArgs) -> Result<()> {
         )?;
     }
     Ok(())
-}
-
-/// `biped inspect` of the compass gait.
-pub fn inspect(sc: &CompassGaitScenario, a: &InspectArgs) -> Result<()> {
-    let q = super::inspect::parse_n::<2>("q", &a.q, "THETA_ST,THETA_SW")?;
-    let qd = super::inspect::parse_n::<2>("qdot", &a.qdot, "THETADOT_ST,THETADOT_SW")?;
-    let m = sc.robot_model()?;
-    let rep = super::inspect::report::<_, 2, 0>(&m, &q, &qd)?;
-    super::inspect::print(&rep, a.json, "compass gait (passive: B is empty)")
 }

@@ -184,7 +184,7 @@ pub fn run(a: &InspectArgs) -> Result<()> {
             };
             match config::load_any(&args)? {
                 config::AnyScenario::ThreeLink(sc) => sc.model,
-                config::AnyScenario::CompassGait(sc) => return super::compass::inspect(&sc, a),
+                config::AnyScenario::CompassGait(sc) => return inspect_compass(&sc, a),
                 config::AnyScenario::Rabbit(sc) => return inspect_rabbit(&sc, a),
             }
         }
@@ -208,4 +208,16 @@ fn inspect_rabbit(sc: &biped_core::scenario::RabbitScenario, a: &InspectArgs) ->
         .robot_model()
         .map_err(|e| crate::bad_input(format!("scenario `{}`: {e}", sc.name)))?;
     print(&report::<_, 5, 4>(&robot, &q, &qd)?, a.json, "RABBIT")
+}
+
+/// `biped inspect` of the compass gait.
+fn inspect_compass(
+    sc: &biped_core::scenario::CompassGaitScenario,
+    a: &crate::cli::InspectArgs,
+) -> Result<()> {
+    let q = parse_n::<2>("q", &a.q, "THETA_ST,THETA_SW")?;
+    let qd = parse_n::<2>("qdot", &a.qdot, "THETADOT_ST,THETADOT_SW")?;
+    let m = sc.robot_model()?;
+    let rep = report::<_, 2, 0>(&m, &q, &qd)?;
+    print(&rep, a.json, "compass gait (passive: B is empty)")
 }

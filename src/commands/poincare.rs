@@ -144,16 +144,9 @@ fn already_complete(dir: &Path, header: &Header) -> Result<Option<PoincareOutput
     }
     // A result of an earlier version with the same fingerprint: the same points, named as
     // this version names them.
-    upgrade_csv_header(&csv, &HEADER.join(","), LEGACY_HEADER)?;
+    upgrade_csv_header(&csv, &crate::output::LAMBDA_HEADER.join(","), LEGACY_HEADER)?;
     Ok(Some(out))
 }
-
-/// Header of lambda.csv, each quantity with its unit (docs/conventions.md, "CSV columns").
-pub(crate) const HEADER: [&str; 3] = [
-    "thetadot1_initial_rad_per_s",
-    "thetadot1_rad_per_s",
-    "lambda_rad_per_s",
-];
 
 /// The header of the same columns before they named their units, still read by `--resume`.
 const LEGACY_HEADER: &str = "thetadot1_initial,thetadot1,lambda";
@@ -202,7 +195,7 @@ pub fn run(a: &PoincareArgs) -> Result<()> {
     if let (Some(dir), Some(c)) = (&a.out, checkpoint) {
         write_csv(
             &dir.join("lambda.csv"),
-            &HEADER,
+            &crate::output::LAMBDA_HEADER,
             out.map.points.iter().map(|p| {
                 vec![
                     p.thetadot1_initial,

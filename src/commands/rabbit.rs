@@ -241,7 +241,7 @@ pub fn poincare(sc: &RabbitScenario, a: &PoincareArgs) -> Result<()> {
     if let Some(dir) = &a.out {
         write_csv(
             &dir.join("lambda.csv"),
-            &super::poincare::HEADER,
+            &crate::output::LAMBDA_HEADER,
             map.points.iter().map(|p| {
                 vec![
                     p.thetadot1_initial,

@@ -11,8 +11,9 @@ use crate::cli::{LoopArgs, SimulateArgs};
 use crate::record::Steps;
 use anyhow::Result;
 use biped_core::observer::registry::FeedbackPath;
-use biped_core::prepared::{AnyScenario, Prepared, RobotScenario};
+use biped_core::prepared::{Prepared, RobotScenario};
 use biped_core::robots::Robot;
+use biped_core::scenario::AnyScenario;
 use biped_core::simulate::{RunSummary, Sample};
 
 /// The state of robot `S`.

@@ -6,15 +6,18 @@
 //! `mjModel` (compiled from the XML once, read by every `mjData`) and Drake's `Context`; the
 //! scenario types stay the serde values a file deserializes into.
 //!
-//! Every robot's scenario implements [`RobotScenario`]; [`AnyScenario`] holds a scenario of any
-//! robot (what a file or a built-in name loads into).
+//! Every robot's scenario implements [`RobotScenario`]; `scenario::AnyScenario` holds a
+//! scenario of any robot (what a file or a built-in name loads into).
 
+use crate::control::ControlError;
 use crate::control::{Controller, ControllerPrototype};
+use crate::observer::GainError;
 use crate::observer::ObserverPrototype;
 use crate::observer::registry::{EstimatorContext, EstimatorSettings, FeedbackPath};
+use crate::robots::ModelError;
 use crate::robots::Robot;
-use crate::scenario::ScenarioError;
 use crate::simulate::{ClosedLoop, Feedback, RunSummary, SimConfig, SimHooks, StartAt};
+use thiserror::Error;
 
 /// A robot's scenario: a serde value (a TOML file deserializes into it) that can be prepared
 /// for a run.
@@ -194,13 +197,47 @@ impl<S: RobotScenario> Prepared<S> {
     }
 }
 
-/// A scenario of any registered robot (`crate::robots::ROBOTS`).
-#[derive(Debug, Clone)]
-pub enum AnyScenario {
-    /// The paper's three-link biped.
-    ThreeLink(Box<crate::scenario::Scenario>),
-    /// The passive compass gait.
-    CompassGait(Box<crate::scenario::CompassGaitScenario>),
-    /// RABBIT, the five-link biped (model, gait, feedback controller, estimators).
-    Rabbit(Box<crate::scenario::RabbitScenario>),
+/// Why a scenario is refused.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ScenarioError {
+    /// Model, gait or simulation settings.
+    #[error("{0}")]
+    Model(#[from] ModelError),
+    /// Controller gains.
+    #[error("{0}")]
+    Control(#[from] ControlError),
+    /// Observer gains.
+    #[error("{0}")]
+    Gain(#[from] GainError),
+    /// A three-link scenario naming another robot.
+    #[error("`robot = \"{0}\"`: a three-link scenario must have `robot = \"three-link\"`")]
+    Robot(String),
+    /// Compass-gait parameters.
+    #[error("{0}")]
+    Compass(#[from] crate::robots::compass_gait::CompassGaitError),
+    /// RABBIT's virtual constraints.
+    #[error("[gait] {0}")]
+    Hzd(#[from] crate::robots::rabbit::hzd::HzdError),
+    /// An analysis that starts on the controller's zero-dynamics manifold (eq. 30), with a
+    /// controller that defines none.
+    #[error(
+        "the controller `{controller}` defines no zero dynamics: this analysis starts on its zero-dynamics manifold (eq. 30)"
+    )]
+    NoZeroDynamics {
+        /// The controller's name.
+        controller: &'static str,
+    },
+    /// A RABBIT scenario without `[gait]` asked to walk.
+    #[error(
+        "[gait] is missing: RABBIT's feedback holds a gait's virtual constraints (`biped gait --scenario rabbit` finds one)"
+    )]
+    NoRabbitGait,
+    /// A scenario of one robot's type naming another robot.
+    #[error("`robot = \"{found}\"`: a {expected} scenario must have `robot = \"{expected}\"`")]
+    WrongRobot {
+        /// The robot the scenario's type describes.
+        expected: &'static str,
+        /// The robot the file names.
+        found: String,
+    },
 }

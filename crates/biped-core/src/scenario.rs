@@ -2,16 +2,15 @@
 //! a TOML file deserializes into. The paper's two scenarios are built in and also shipped as
 //! `scenarios/*.toml`.
 
-use crate::control::{ControlError, ControllerParams, DecouplingController};
+use crate::control::{ControllerParams, DecouplingController};
+use crate::observer::StateObserver;
 use crate::observer::registry::{EstimatorContext, EstimatorSettings, NoEstimators};
-use crate::observer::{GainError, StateObserver};
 use crate::prepared::{Parts, Prepared, RobotScenario};
 use crate::robots::three_link::{
     BipedModel, BipedParams, Gait, ModelError, State, StateVector, ThreeLinkBiped,
 };
 use crate::simulate::{ClosedLoop, SimConfig, StartAt};
 use serde::{Deserialize, Serialize};
-use thiserror::Error;
 
 /// Initial true and estimated states, both just before an impact (the paper's convention,
 /// section IV.2.2), as `[δ̇1, δ̇2, ψ̇, δ1, δ2, ψ]`.
@@ -278,50 +277,7 @@ impl Plant {
     }
 }
 
-/// Why a scenario is refused.
-#[derive(Debug, Error, Clone, PartialEq)]
-pub enum ScenarioError {
-    /// Model, gait or simulation settings.
-    #[error("{0}")]
-    Model(#[from] ModelError),
-    /// Controller gains.
-    #[error("{0}")]
-    Control(#[from] ControlError),
-    /// Observer gains.
-    #[error("{0}")]
-    Gain(#[from] GainError),
-    /// A three-link scenario naming another robot.
-    #[error("`robot = \"{0}\"`: a three-link scenario must have `robot = \"three-link\"`")]
-    Robot(String),
-    /// Compass-gait parameters.
-    #[error("{0}")]
-    Compass(#[from] crate::robots::compass_gait::CompassGaitError),
-    /// RABBIT's virtual constraints.
-    #[error("[gait] {0}")]
-    Hzd(#[from] crate::robots::rabbit::hzd::HzdError),
-    /// An analysis that starts on the controller's zero-dynamics manifold (eq. 30), with a
-    /// controller that defines none.
-    #[error(
-        "the controller `{controller}` defines no zero dynamics: this analysis starts on its zero-dynamics manifold (eq. 30)"
-    )]
-    NoZeroDynamics {
-        /// The controller's name.
-        controller: &'static str,
-    },
-    /// A RABBIT scenario without `[gait]` asked to walk.
-    #[error(
-        "[gait] is missing: RABBIT's feedback holds a gait's virtual constraints (`biped gait --scenario rabbit` finds one)"
-    )]
-    NoRabbitGait,
-    /// A scenario of one robot's type naming another robot.
-    #[error("`robot = \"{found}\"`: a {expected} scenario must have `robot = \"{expected}\"`")]
-    WrongRobot {
-        /// The robot the scenario's type describes.
-        expected: &'static str,
-        /// The robot the file names.
-        found: String,
-    },
-}
+pub use crate::prepared::ScenarioError;
 
 impl Scenario {
     /// Section IV.2.1: observer 1's scenario.
@@ -1196,4 +1152,15 @@ impl RobotScenario for RabbitScenario {
             Box::new(controller),
         )
     }
+}
+
+/// A scenario of any registered robot (`crate::robots::ROBOTS`).
+#[derive(Debug, Clone)]
+pub enum AnyScenario {
+    /// The paper's three-link biped.
+    ThreeLink(Box<crate::scenario::Scenario>),
+    /// The passive compass gait.
+    CompassGait(Box<crate::scenario::CompassGaitScenario>),
+    /// RABBIT, the five-link biped (model, gait, feedback controller, estimators).
+    Rabbit(Box<crate::scenario::RabbitScenario>),
 }
