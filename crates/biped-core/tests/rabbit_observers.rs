@@ -691,7 +691,7 @@ fn toml_like(table: &str, kv: &str) -> RabbitObserverSettings {
     serde_json::from_str(&json).unwrap()
 }
 
-/// RABBIT's closed loop: the plant, the controller of the rcontrol branch fed by the estimate of
+/// RABBIT's closed loop: the plant, RABBIT's feedback controller (`control::rabbit`) fed by the estimate of
 /// `name` (or the true state), at 1 kHz.
 fn closed_loop(
     g: &Gait,

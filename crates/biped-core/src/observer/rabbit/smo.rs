@@ -63,8 +63,9 @@ impl Default for RabbitSmoParams {
     }
 }
 
-/// The default pair: `(δ1, δ2)`, the two hips (see [`RabbitSmoParams::pair`]; a test checks
-/// that it is [`super::observability::best_pair`] on the stored gait).
+/// The default pair: `(δ1, κ1)`, the stance hip and the stance knee (joints 0 and 2 of
+/// `[δ1, δ2, κ1, κ2]`; see [`RabbitSmoParams::pair`]; a test checks that it is
+/// [`super::observability::best_pair`] on the stored gait).
 pub const DEFAULT_PAIR: [usize; 2] = [0, 2];
 
 impl RabbitSmoParams {

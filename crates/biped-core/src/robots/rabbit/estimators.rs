@@ -52,8 +52,9 @@ pub static SMO: EstimatorEntry<Rabbit, RabbitObserverSettings> = EstimatorEntry 
     name: crate::observer::twisting::NAME,
     claim_id: "observer1",
     label: "observer 1",
-    description: "the paper's twisting observer (section IV.2) on four joints: the two hips' \
-                  accelerations as the map's rows, first-order terms on the rest",
+    description: "the paper's twisting observer (section IV.2) on four joints: the stance \
+                  hip's and stance knee's accelerations as the map's rows, first-order terms on \
+                  the rest",
     measures: Measures::JointAnglesAndVelocities,
     scenario: "rabbit",
     section: "observer.smo",
