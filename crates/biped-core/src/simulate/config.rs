@@ -101,9 +101,7 @@ fn default_psi_tol() -> f64 {
 fn default_dpsi_tol() -> f64 {
     1e-2
 }
-/// A quarter turn: an estimated orientation further than that from the truth carries no
-/// information about it (the sample-rate study has the paper's observers walking with
-/// residual errors up to about 1.2 rad at 500 Hz, see `docs/results.md`).
+/// See [`SimConfig::friction_velocity`] (`docs/decisions.md` §12).
 fn default_friction_velocity() -> f64 {
     1e-3
 }
@@ -116,6 +114,9 @@ fn default_evaluation_budget() -> f64 {
 /// simulated second.
 const MAX_EVALUATION_BUDGET: f64 = 1e8;
 
+/// A quarter turn: an estimated orientation further than that from the truth carries no
+/// information about it (the sample-rate study has the paper's observers walking with
+/// residual errors up to about 1.2 rad at 500 Hz, see `docs/results.md`).
 fn default_max_estimation_error() -> f64 {
     std::f64::consts::FRAC_PI_2
 }
@@ -205,12 +206,6 @@ impl SimConfig {
             ("tolerances.rtol", t.rtol),
             ("tolerances.atol", t.atol),
             ("tolerances.h_min", t.h_min),
-        ] {
-            if !(v > 0.0 && v.is_finite()) {
-                return bad(f, v, "must be > 0 and finite");
-            }
-        }
-        for (f, v) in [
             ("psi_tolerance", self.psi_tolerance),
             ("dpsi_tolerance", self.dpsi_tolerance),
             ("output_tolerance", self.output_tolerance),

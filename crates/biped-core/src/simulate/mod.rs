@@ -12,8 +12,10 @@
 mod closed_loop;
 mod config;
 pub mod dopri;
+mod hold;
 mod outcome;
 mod record;
+mod run;
 pub(crate) mod sensor;
 
 pub use closed_loop::{ClosedLoop, Feedback};
