@@ -243,7 +243,7 @@ pub fn trajectory_row(s: &Sample) -> Vec<f64> {
     r.extend_from_slice(s.x_hat.as_slice());
     r.extend_from_slice(s.torque.as_slice());
     r.extend_from_slice(s.v.as_slice());
-    r.push(s.det);
+    r.push(s.diagnostics.det_or_zero());
     r.push(s.swing_foot_height);
     // Angles are 2π-periodic: the error is their difference taken into [-π, π).
     r.push(biped_core::robots::angle_diff(s.x[5], s.x_hat[5]));

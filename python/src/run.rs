@@ -203,7 +203,7 @@ fn make_run<S: biped_core::robots::OdeState, U: biped_core::robots::OdeState>(
     let tau: Vec<&[f64]> = s.iter().map(|s| s.torque.as_slice()).collect();
     let v: Vec<&[f64]> = s.iter().map(|s| s.v.as_slice()).collect();
     let foot: Vec<f64> = s.iter().map(|s| s.swing_foot_height).collect();
-    let det: Vec<f64> = s.iter().map(|s| s.det).collect();
+    let det: Vec<f64> = s.iter().map(|s| s.diagnostics.det_or_zero()).collect();
     let steps = steps_json.as_array().map(Vec::as_slice).unwrap_or(&[]);
     Ok(Run {
         t: vector(py, &t)?,

@@ -180,7 +180,8 @@ impl StateObserver for PyObserver {
         Ok(pre)
     }
     fn diagnostics(&self) -> ObserverDiagnostics {
-        ObserverDiagnostics::default()
+        // A Python observer reports no diagnostics (its `Run.det` column is 0, as it was).
+        ObserverDiagnostics::NONE
     }
     fn reset(&mut self, x_hat0: &StateVector) {
         self.x = *x_hat0;

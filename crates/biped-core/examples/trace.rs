@@ -30,7 +30,7 @@ fn main() {
             s.x[3] - s.x_hat[3],
             s.x[4] - s.x_hat[4],
             s.x[5] - s.x_hat[5],
-            s.det
+            s.diagnostics.det_or_zero()
         );
     }
 }

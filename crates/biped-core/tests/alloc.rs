@@ -148,13 +148,15 @@ fn controller_and_observer_updates_allocate_nothing() {
             .map(|(t, x, _)| sensor.measure(*t, &robot, x, obs.uses_velocities()))
             .collect();
         obs.impact(&Vector2::zeros(), 0.0).unwrap();
-        let (n, ok) = allocations(|| {
-            let mut ok = true;
+        // The diagnostics are read at every sample, as the loop reads them.
+        let (n, (ok, switches)) = allocations(|| {
+            let (mut ok, mut switches) = (true, 0);
             for k in 1..samples.len() {
                 ok &= obs.update(&meas[k], &samples[k - 1].2, h).is_ok();
                 ok &= ctl.torque(&obs.estimate()).is_ok();
+                switches += obs.diagnostics().switched as usize;
             }
-            ok
+            (ok, switches)
         });
         assert!(ok, "{kind:?}: an update or a torque failed");
         assert_eq!(
@@ -165,11 +167,13 @@ fn controller_and_observer_updates_allocate_nothing() {
         );
         let high_gain =
             FeedbackKind::Observer(&biped_core::robots::three_link::estimators::HIGH_GAIN);
-        if kind == FeedbackKind::STEP_BY_STEP || kind == high_gain {
-            let sw = obs.diagnostics().indices;
-            // The recorded step crosses the singularity of Φ33, so {4,2} was exercised too.
-            assert_eq!(sw, [4, 2], "{kind:?} switched to {{4,2}} during the step");
-        }
+        // The recorded step crosses the singularity of Φ33, so the observers that switch to
+        // {4,2} there exercised it too, once; the others have no indices to switch.
+        let switching = kind == FeedbackKind::STEP_BY_STEP || kind == high_gain;
+        assert_eq!(
+            switches, switching as usize,
+            "{kind:?} reported {switches} switches of its indices during the step"
+        );
         let (n, _) = allocations(|| obs.impact(&Vector2::zeros(), 1e-4).unwrap());
         assert_eq!(n, 0, "{kind:?}: the observer's impact allocates {n} times");
     }

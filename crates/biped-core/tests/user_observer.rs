@@ -70,7 +70,7 @@ impl StateObserver for Predictor {
         Ok(pre)
     }
     fn diagnostics(&self) -> ObserverDiagnostics {
-        ObserverDiagnostics::default()
+        ObserverDiagnostics::NONE
     }
     fn reset(&mut self, x_hat0: &StateVector) {
         self.x = *x_hat0;

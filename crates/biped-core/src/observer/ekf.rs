@@ -684,13 +684,9 @@ impl StateObserver for EkfObserver {
     }
 
     fn diagnostics(&self) -> ObserverDiagnostics {
-        // The filter computes no observability map: `det` stays 0 and the indices do not
-        // switch; the correction is never scaled.
-        ObserverDiagnostics {
-            det: 0.0,
-            indices: [0, 0],
-            correction_scale: 1.0,
-        }
+        // The filter inverts no observability map: no determinant, no indices to switch, a
+        // correction never scaled.
+        ObserverDiagnostics::NONE
     }
 
     fn reset(&mut self, x_hat0: &StateVector) {

@@ -304,11 +304,9 @@ impl StateObserver for EkfBiasObserver {
     }
 
     fn diagnostics(&self) -> ObserverDiagnostics {
-        ObserverDiagnostics {
-            det: 0.0,
-            indices: [0, 0],
-            correction_scale: 1.0,
-        }
+        // The filter inverts no observability map: no determinant, no indices to switch, a
+        // correction never scaled.
+        ObserverDiagnostics::NONE
     }
 
     fn reset(&mut self, x_hat0: &StateVector) {

@@ -269,17 +269,9 @@ impl HighGainObserver {
             switched: false,
             last_y: None,
             fresh: true,
-            diag: Self::initial_diagnostics(),
+            diag: ObserverDiagnostics::NONE,
             trig: TrigCache::new(),
         })
-    }
-
-    fn initial_diagnostics() -> ObserverDiagnostics {
-        ObserverDiagnostics {
-            indices: [3, 3],
-            correction_scale: 1.0,
-            ..Default::default()
-        }
     }
 
     /// The settings (validated when the observer was built).
@@ -308,10 +300,11 @@ impl HighGainObserver {
     ) -> Result<(SVector<f64, 6>, SVector<f64, 6>), ObserverFault> {
         let p = self.params;
         let mut ev = observability::evaluate_cached(&self.model, self.map(), x, &mut self.trig);
-        if let HighGainSingularity::Switch { d_sw } = p.singularity
-            && !self.switched
-            && ev.det().abs() <= d_sw
-        {
+        let switch = match p.singularity {
+            HighGainSingularity::Switch { d_sw } => !self.switched && ev.det().abs() <= d_sw,
+            HighGainSingularity::Damped { .. } => false,
+        };
+        if switch {
             self.switched = true;
             ev = observability::evaluate_cached(&self.model, self.map(), x, &mut self.trig);
         }
@@ -341,8 +334,8 @@ impl HighGainObserver {
         let (m1, s) = solve(&ev, map, &dz1, mu).ok_or_else(singular)?;
         let (m2, _) = solve(&ev, map, &dz2, mu).ok_or_else(singular)?;
         self.diag = ObserverDiagnostics {
-            det,
-            indices: if self.switched { [4, 2] } else { [3, 3] },
+            det: Some(det),
+            switched: switch,
             correction_scale: s,
         };
         Ok((m1, m2))
@@ -401,7 +394,7 @@ impl StateObserver for HighGainObserver {
         self.last_y = Some(y1);
         if !self.x_hat.iter().all(|v| v.is_finite()) {
             return Err(ObserverFault {
-                cause: format!("non-finite estimate (det = {:e})", self.diag.det),
+                cause: format!("non-finite estimate (det = {:e})", self.diag.det_or_zero()),
             });
         }
         Ok(())
@@ -415,7 +408,8 @@ impl StateObserver for HighGainObserver {
         // through the last sample before it (relabelled) would misplace y by up to |Δδ̇| h
         // (about 1e-4 rad); the first period starts from the estimate's own angles instead.
         self.last_y = self.last_y.map(|_| Vector2::new(plus[3], plus[4]));
-        self.diag.indices = [3, 3];
+        // The new step's first sample reads the estimate just relabelled: no switch at it.
+        self.diag.switched = false;
         Ok(pred)
     }
 
@@ -432,7 +426,7 @@ impl StateObserver for HighGainObserver {
         self.switched = false;
         self.last_y = None;
         self.fresh = true;
-        self.diag = Self::initial_diagnostics();
+        self.diag = ObserverDiagnostics::NONE;
         self.trig = TrigCache::new();
     }
 }

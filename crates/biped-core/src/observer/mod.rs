@@ -48,16 +48,47 @@ pub struct ObserverFault {
     pub cause: String,
 }
 
-/// Observer diagnostics at the last sample.
-#[derive(Clone, Copy, Debug, PartialEq, Default, Serialize)]
+/// What an estimator says about its last sample, in terms that fit every estimator: what an
+/// estimator does not have is `None` or neutral ([`ObserverDiagnostics::NONE`]), never a
+/// number made up to fill a field.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct ObserverDiagnostics {
-    /// Determinant of the observability map's Jacobian at the estimate.
-    pub det: f64,
-    /// Observability indices in use (e.g. `[2, 2]` for observer 1's `{2,2,1,1}`, `[3, 3]` or
-    /// `[4, 2]` for the step-by-step observer).
-    pub indices: [u8; 2],
-    /// Whether the correction term was reduced or switched off near the singularity.
+    /// Determinant of the observability map's Jacobian at the estimate, for the observers that
+    /// invert one (observers 1 and 2, the high-gain observer, RABBIT's observer 1 and
+    /// high-gain): `None` for the filters, which invert none, for an estimator that does not
+    /// say, and before an observer's first evaluation of its map (an observer keeps its last
+    /// value through an impact).
+    pub det: Option<f64>,
+    /// The observer switched its observability indices at this sample (the step-by-step and
+    /// the high-gain observers' `{3,3}` to `{4,2}` near the singularity of `Φ33`): the
+    /// observer says so itself, and the loop records a step's first switch as
+    /// [`crate::simulate::StepRecord::switched_at`].
+    pub switched: bool,
+    /// The factor on the correction term near the singularity (Proposition 2 turns it off,
+    /// Proposition 3 scales it by `|det|/D_min`, the damped high-gain inverse reduces it); 1
+    /// when it is not reduced.
     pub correction_scale: f64,
+}
+
+impl ObserverDiagnostics {
+    /// Nothing to report: no determinant, no switch, the correction not reduced.
+    pub const NONE: Self = Self {
+        det: None,
+        switched: false,
+        correction_scale: 1.0,
+    };
+
+    /// The determinant as the outputs that have a column for it write it (`trajectory.csv`,
+    /// Python's `Run.det`, messages): 0 where there is none, as they always have.
+    pub fn det_or_zero(&self) -> f64 {
+        self.det.unwrap_or(0.0)
+    }
+}
+
+impl Default for ObserverDiagnostics {
+    fn default() -> Self {
+        Self::NONE
+    }
 }
 
 /// An observer of a robot's state from its joint measurements (the three-link biped's by
@@ -84,7 +115,8 @@ pub trait StateObserver<R: Robot = ThreeLinkBiped>: Send + Sync {
     /// contact and apply the impact map to it (eq. 25), starting a new step. Returns the
     /// estimate just before the impact, `x̂⁻`.
     fn impact(&mut self, torque: &R::Torque, dt: f64) -> Result<R::State, ObserverFault>;
-    /// Diagnostics at the last sample.
+    /// Diagnostics at the last sample: what the estimator has of them
+    /// ([`ObserverDiagnostics::NONE`] when it has nothing to report).
     fn diagnostics(&self) -> ObserverDiagnostics;
     /// Restarts from the estimate `x_hat0` (just before an impact) with no memory of earlier
     /// samples, so a closed loop can be run again from any point.

@@ -343,10 +343,7 @@ impl StepByStepObserver {
             switched: false,
             chains: [Chain::new(3), Chain::new(3)],
             last: None,
-            diag: ObserverDiagnostics {
-                indices: [3, 3],
-                ..Default::default()
-            },
+            diag: ObserverDiagnostics::NONE,
             trig: TrigCache::new(),
         })
     }
@@ -380,7 +377,8 @@ impl StepByStepObserver {
         dt: f64,
     ) -> Result<StateVector, ObserverFault> {
         let mut ev = observability::evaluate_cached(&self.model, self.map(), x, &mut self.trig);
-        if !self.switched && ev.det().abs() <= self.params.d_sw {
+        let switch = !self.switched && ev.det().abs() <= self.params.d_sw;
+        if switch {
             self.switch_to_42();
             ev = observability::evaluate_cached(&self.model, self.map(), x, &mut self.trig);
         }
@@ -409,14 +407,14 @@ impl StepByStepObserver {
         self.chains[0].step(&ev.z, 0, y[0], g1, dt, &p, &mut dz);
         self.chains[1].step(&ev.z, base2, y[1], g2, dt, &p, &mut dz);
         self.diag = ObserverDiagnostics {
-            det,
-            indices: if self.switched { [4, 2] } else { [3, 3] },
+            det: Some(det),
+            switched: switch,
             correction_scale: 1.0,
         };
+        let indices = if self.switched { [4, 2] } else { [3, 3] };
         let dx = ev.solve(&dz).ok_or_else(|| ObserverFault {
             cause: format!(
-                "observability Jacobian of indices {:?} singular (det = {det:e})",
-                self.diag.indices
+                "observability Jacobian of indices {indices:?} singular (det = {det:e})"
             ),
         })?;
         Ok(x + dx)
@@ -468,7 +466,7 @@ impl StateObserver for StepByStepObserver {
         self.last = Some(*m);
         if !self.x_hat.iter().all(|v| v.is_finite()) {
             return Err(ObserverFault {
-                cause: format!("non-finite estimate (det = {:e})", self.diag.det),
+                cause: format!("non-finite estimate (det = {:e})", self.diag.det_or_zero()),
             });
         }
         Ok(())
@@ -488,7 +486,8 @@ impl StateObserver for StepByStepObserver {
         }
         self.switched = false;
         self.last = None;
-        self.diag.indices = [3, 3];
+        // The new step's first sample reads the estimate just relabelled: no switch at it.
+        self.diag.switched = false;
         Ok(pred)
     }
 
@@ -505,10 +504,7 @@ impl StateObserver for StepByStepObserver {
         self.switched = false;
         self.chains = [Chain::new(3), Chain::new(3)];
         self.last = None;
-        self.diag = ObserverDiagnostics {
-            indices: [3, 3],
-            ..Default::default()
-        };
+        self.diag = ObserverDiagnostics::NONE;
         self.trig = TrigCache::new();
     }
 }

@@ -279,10 +279,7 @@ impl TwistingObserver {
             x_hat0,
             prev_err: Vector2::zeros(),
             last: None,
-            diag: ObserverDiagnostics {
-                indices: [2, 2],
-                ..Default::default()
-            },
+            diag: ObserverDiagnostics::NONE,
             trig: TrigCache::new(),
             // `ε` given, or (no sensor is known here) the ideal sensor's floor; the registry's
             // constructors match an absent `ε` to the scenario's sensor first.
@@ -409,7 +406,7 @@ impl StateObserver for TwistingObserver {
                 let pred = predict(&self.model, &self.x_hat, torque, dt, &mut self.trig);
                 self.x_hat = self.correct(&pred, &ev, c, &(chi * dt))?;
                 self.prev_err = Vector2::new(e1, e3);
-                self.diag.det = det;
+                self.diag.det = Some(det);
                 self.diag.correction_scale = c;
             }
             Discretization::Implicit => {
@@ -451,14 +448,17 @@ impl StateObserver for TwistingObserver {
                 ]);
                 self.x_hat = self.correct(&pred, &ev, c, &dz)?;
                 self.prev_err = Vector2::new(e1, e3);
-                self.diag.det = det;
+                self.diag.det = Some(det);
                 self.diag.correction_scale = c;
             }
         }
         self.last = Some(*m);
         if !self.x_hat.iter().all(|v| v.is_finite()) {
             return Err(ObserverFault {
-                cause: format!("non-finite estimate (det dPhi/dx = {:e})", self.diag.det),
+                cause: format!(
+                    "non-finite estimate (det dPhi/dx = {:e})",
+                    self.diag.det_or_zero()
+                ),
             });
         }
         Ok(())
@@ -484,10 +484,7 @@ impl StateObserver for TwistingObserver {
         self.x_hat = *x_hat0;
         self.prev_err = Vector2::zeros();
         self.last = None;
-        self.diag = ObserverDiagnostics {
-            indices: [2, 2],
-            ..Default::default()
-        };
+        self.diag = ObserverDiagnostics::NONE;
         self.trig = TrigCache::new();
         if let Some(a) = &mut self.adaptation {
             *a = Adaptation::new(a.settings, a.epsilon);

@@ -6,8 +6,14 @@
 //! impact is the upward zero crossing of the robot's guard (for the three-link biped `δ2 + ψ -
 //! (δ2f + ψ_d)`) with the swing foot ahead of the stance foot, located by root finding on the
 //! dense output. The observer and controller run at a fixed sample rate with zero-order hold;
-//! the foot contact is sensed at once (a contact switch), so the sampling clock restarts at
-//! each impact.
+//! the foot contact is sensed at once (a contact switch, so the sampling clock restarts at each
+//! impact) or at the next sample ([`ContactSensing`]).
+//!
+//! The files, by concept: `config.rs` the run's settings ([`SimConfig`]); `closed_loop.rs` the
+//! loop ([`ClosedLoop`], [`Feedback`]) and its entry points; `run.rs` one run in phases (start,
+//! sample, hold, impact), each ending the run with a `Stop` that one `finish` turns into the
+//! [`RunSummary`]; `hold.rs` the plant over one hold; `record.rs` what a run hands its
+//! [`SimHooks`]; `outcome.rs` how it ended; `dopri.rs` the integrator; `sensor.rs` the encoders.
 
 mod closed_loop;
 mod config;

@@ -2,6 +2,7 @@
 //! per step, handed to [`SimHooks`] ([`Recorder`] keeps them, [`NoHooks`] nothing), and the
 //! period-one cycle read off the last steps ([`LimitCycle`]).
 
+use crate::observer::ObserverDiagnostics;
 use crate::robots::OdeState;
 use nalgebra::Vector2;
 use serde::{Serialize, Serializer};
@@ -91,8 +92,9 @@ pub struct Sample<S: OdeState = crate::robots::three_link::StateVector, U: OdeSt
     /// The controller's true outputs `h(x)` (rad).
     #[serde(serialize_with = "ser_vec")]
     pub v: U,
-    /// Observer diagnostics.
-    pub det: f64,
+    /// The observer's diagnostics at this sample ([`ObserverDiagnostics::NONE`] for
+    /// true-state feedback).
+    pub diagnostics: ObserverDiagnostics,
     /// Swing foot height (m).
     pub swing_foot_height: f64,
 }

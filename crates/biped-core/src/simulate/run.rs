@@ -56,8 +56,6 @@ struct Tally {
     ctl_since: Since,
     /// The observer's first switch of observability indices in the step, after `t_start`.
     switched_at: Option<f64>,
-    /// The observer's indices at the last sample: a change is its switch.
-    last_indices: Option<[u8; 2]>,
     /// Largest applied torque magnitude (N·m) and the number of saturated samples.
     max_torque: f64,
     saturated: usize,
@@ -75,7 +73,6 @@ impl Tally {
             obs_since: Since::default(),
             ctl_since: Since::default(),
             switched_at: None,
-            last_indices: None,
             max_torque: 0.0,
             saturated: 0,
             min_foot: f64::INFINITY,
@@ -180,7 +177,8 @@ impl<'a, R: Robot> Run<'a, R> {
         }
     }
 
-    /// A stop at the current state and the controller's current input.
+    /// A stop at the current state and the controller's current input (the observer's
+    /// estimate as it stands: after a failed update, the one the observer kept).
     fn stop(&self, outcome: Outcome) -> Stop<R::State> {
         Stop {
             outcome,
@@ -217,14 +215,8 @@ impl<'a, R: Robot> Run<'a, R> {
             if start == StartAt::BeforeImpact
                 && let Err(e) = o.impact(&self.torque, 0.0)
             {
-                return Err(Stop {
-                    outcome: Outcome::ObserverFault {
-                        t: self.t,
-                        cause: e.cause,
-                    },
-                    x: self.x,
-                    x_hat: o.estimate(),
-                });
+                let (t, cause) = (self.t, e.cause);
+                return Err(self.stop(Outcome::ObserverFault { t, cause }));
             }
         }
         Ok(())
@@ -233,24 +225,14 @@ impl<'a, R: Robot> Run<'a, R> {
     /// One sample: measure, estimate, control; the step's tallies and the hooks' sample.
     fn sample(&mut self, tally: &mut Tally) -> Result<(), Stop<R::State>> {
         let (xhat, diag) = self.observe(tally.k)?;
-        if let Some(prev) = tally.last_indices
-            && prev != diag.indices
-            && tally.switched_at.is_none()
-        {
+        if diag.switched && tally.switched_at.is_none() {
             tally.switched_at = Some(self.t - tally.t_start);
         }
-        tally.last_indices = Some(diag.indices);
         let out = match self.lp.controller.torque(&xhat) {
             Ok(out) => out,
             Err(e) => {
-                return Err(Stop {
-                    outcome: Outcome::ControlFault {
-                        t: self.t,
-                        cause: e.to_string(),
-                    },
-                    x: self.x,
-                    x_hat: xhat,
-                });
+                let (t, cause) = (self.t, e.to_string());
+                return Err(self.stop(Outcome::ControlFault { t, cause }));
             }
         };
         self.torque = out.torque;
@@ -278,7 +260,7 @@ impl<'a, R: Robot> Run<'a, R> {
                 x_hat: xhat,
                 torque: self.torque,
                 v: v_true,
-                det: diag.det,
+                diagnostics: diag,
                 swing_foot_height: pose.swing_foot_height,
             });
         }
@@ -291,35 +273,26 @@ impl<'a, R: Robot> Run<'a, R> {
     /// it has diverged ([`ClosedLoop::estimate_fault`]).
     fn observe(&mut self, k: usize) -> Result<(R::State, ObserverDiagnostics), Stop<R::State>> {
         let Feedback::Observer(o) = &mut self.lp.feedback else {
-            return Ok((self.x, ObserverDiagnostics::default()));
+            return Ok((self.x, ObserverDiagnostics::NONE));
         };
         if k > 0 {
             let m = self
                 .sensor
                 .measure(self.t, &self.lp.robot, &self.x, self.uses_vel);
             if let Err(e) = o.update(&m, &self.torque, self.h) {
-                return Err(Stop {
-                    outcome: Outcome::ObserverFault {
-                        t: self.t,
-                        cause: e.cause,
-                    },
-                    x: self.x,
-                    x_hat: o.estimate(),
-                });
+                let (t, cause) = (self.t, e.cause);
+                return Err(self.stop(Outcome::ObserverFault { t, cause }));
             }
         }
         let (diag, xhat) = (o.diagnostics(), o.estimate());
         match self.lp.estimate_fault(&self.x, &xhat) {
             None => Ok((xhat, diag)),
-            Some(cause) => Err(Stop {
-                outcome: Outcome::ObserverFault { t: self.t, cause },
-                x: self.x,
-                x_hat: xhat,
-            }),
+            Some(cause) => Err(self.stop(Outcome::ObserverFault { t: self.t, cause })),
         }
     }
 
-    /// The plant under the held torque until the next sample, or a foot strike before it; a stop if the integration fails, the robot falls, or the step outlasts
+    /// The plant under the held torque until the next sample, or a foot strike before it; a
+    /// stop if the integration fails, the robot falls, or the step outlasts
     /// `max_step_duration`.
     fn hold(&mut self, tally: &mut Tally) -> Result<Option<Strike<R::State>>, Stop<R::State>> {
         tally.t_sample = self.t;

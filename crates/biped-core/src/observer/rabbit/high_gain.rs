@@ -116,15 +116,8 @@ impl RabbitHighGain {
             params,
             x_hat: x_hat0,
             x_hat0,
-            diag: Self::fresh_diagnostics(),
+            diag: ObserverDiagnostics::NONE,
         })
-    }
-
-    fn fresh_diagnostics() -> ObserverDiagnostics {
-        ObserverDiagnostics {
-            indices: [3, 3],
-            ..Default::default()
-        }
     }
 }
 
@@ -186,7 +179,7 @@ impl StateObserver<Rabbit> for RabbitHighGain {
             })?;
             pred + dx * c
         };
-        self.diag.det = det;
+        self.diag.det = Some(det);
         self.diag.correction_scale = c;
         if !self.x_hat.iter().all(|v| v.is_finite()) {
             return Err(ObserverFault {
@@ -208,6 +201,6 @@ impl StateObserver<Rabbit> for RabbitHighGain {
 
     fn reset(&mut self, x_hat0: &RabbitState) {
         self.x_hat = *x_hat0;
-        self.diag = Self::fresh_diagnostics();
+        self.diag = ObserverDiagnostics::NONE;
     }
 }

@@ -119,15 +119,8 @@ impl RabbitSmo {
             x_hat: x_hat0,
             x_hat0,
             prev_err: [0.0; 2],
-            diag: Self::fresh_diagnostics(),
+            diag: ObserverDiagnostics::NONE,
         })
-    }
-
-    fn fresh_diagnostics() -> ObserverDiagnostics {
-        ObserverDiagnostics {
-            indices: [2, 2],
-            ..Default::default()
-        }
     }
 
     /// The gains (validated when the observer was built).
@@ -198,7 +191,7 @@ impl StateObserver<Rabbit> for RabbitSmo {
             })?;
             pred + dx * c
         };
-        self.diag.det = det;
+        self.diag.det = Some(det);
         self.diag.correction_scale = c;
         if !self.x_hat.iter().all(|v| v.is_finite()) {
             return Err(ObserverFault {
@@ -222,6 +215,6 @@ impl StateObserver<Rabbit> for RabbitSmo {
     fn reset(&mut self, x_hat0: &RabbitState) {
         self.x_hat = *x_hat0;
         self.prev_err = [0.0; 2];
-        self.diag = Self::fresh_diagnostics();
+        self.diag = ObserverDiagnostics::NONE;
     }
 }
