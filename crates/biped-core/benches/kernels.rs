@@ -197,7 +197,7 @@ fn ekf_geometry_replay() -> Replay<EkfObserver> {
                 sc.model.gear_ratio,
                 1.0 / sc.simulation.sample_rate,
             );
-            EkfObserver::new(sc.biped().unwrap(), sc.observer.ekf, noise, x0)
+            EkfObserver::new(sc.robot().unwrap(), sc.observer.ekf, noise, x0)
                 .unwrap()
                 .with_contact_geometry(sc.simulation.ground_tolerance, sc.simulation.sample_rate)
         },
@@ -221,7 +221,7 @@ fn ekf_replay() -> Replay<EkfObserver> {
         sc.model.gear_ratio,
         1.0 / sc.simulation.sample_rate,
     );
-    let obs = EkfObserver::new(sc.biped().unwrap(), sc.observer.ekf, noise, x0).unwrap();
+    let obs = EkfObserver::new(sc.robot().unwrap(), sc.observer.ekf, noise, x0).unwrap();
     let mut r = Replay::new(obs, &sc, &step);
     let end = r.run_once();
     assert!(

@@ -132,7 +132,7 @@ impl Errors {
 
 fn ekf_for(sc: &Scenario) -> EkfObserver {
     EkfObserver::new(
-        sc.biped().unwrap(),
+        sc.robot().unwrap(),
         sc.observer.ekf,
         MeasurementNoise::from_sensor(
             &sc.simulation.sensor,
@@ -266,4 +266,107 @@ fn on_4096_count_encoders_with_angles_only_it_walks_60_steps() {
     assert_eq!((outcome, walked), (Outcome::Walking, 60));
     assert_spd(&log, 60);
     assert!(rms_psi < 1e-3, "{rms_psi}");
+}
+
+/// Largest entry of `a - b` relative to the largest entry of `b`.
+fn relative_difference(a: &[f64], b: &[f64]) -> f64 {
+    let diff = a
+        .iter()
+        .zip(b)
+        .fold(0.0f64, |m, (u, v)| m.max((u - v).abs()));
+    diff / b.iter().fold(0.0f64, |m, v| m.max(v.abs()))
+}
+
+/// Issue 22 item 2: the three-link biped's closed-form fast path behind the one EKF
+/// (`robots/three_link/ekf.rs`) computes what the general default (`observer::ekf::general`,
+/// `observer::generic::rk4_with_jacobian`) computes on the same robot, to 1e-12 relative to the
+/// largest entry: the RK4 prediction and
+/// its Jacobian, the process noise, the impact map and its Jacobian, the contact
+/// pseudo-measurement's gradient, and the encoder update (one joint update against two
+/// sequential ones), at states on the gait and off it, with and without velocities measured.
+#[test]
+fn the_three_link_fast_path_equals_the_general_ekf_model() {
+    use biped_core::observer::ekf::{EkfModel, EkfParams, general};
+    use biped_core::observer::generic::rk4_with_jacobian;
+    use biped_core::simulate::{Sensor, SensorConfig};
+    const TOL: f64 = 1e-12;
+    let robot = Scenario::paper_smo().robot().unwrap();
+    let noise = MeasurementNoise::from_sensor(&SensorConfig::default(), 50.0, 1e-3);
+    let mut sensor = Sensor::new(SensorConfig::default(), 50.0);
+    let (h, sigma_tau) = (1e-3, 0.3);
+    let mut worst = [0.0f64; 8];
+    let mut note = |k: usize, a: &[f64], b: &[f64], what: &str, x: &StateVector| {
+        let d = relative_difference(a, b);
+        worst[k] = worst[k].max(d);
+        assert!(d <= TOL, "{what} at {x:?}: relative difference {d:e}");
+    };
+    for (x, torque) in [
+        ([-1.5, 1.5, 0.0, -2.8798, -2.3562, -0.5236], [0.0, 0.0]),
+        ([-1.2, 0.9, 0.3, -2.9, -2.5, -0.45], [12.0, -7.0]),
+        ([-1.4, 1.3, 0.1, -2.7, -2.4, -0.45], [-30.0, 25.0]),
+        ([0.5, -2.0, -0.8, -3.3, -2.2, -0.6], [5.0, 40.0]),
+        ([2.0, -1.0, 1.5, -2.6, -2.9, 0.2], [-60.0, -10.0]),
+    ] {
+        let x = StateVector::from_column_slice(&x);
+        let torque = Vector2::new(torque[0], torque[1]);
+        let mut cache = Default::default();
+        let (xf, ff) = robot
+            .step_with_jacobian(&mut cache, &x, &torque, h)
+            .unwrap();
+        let (xg, fg) = rk4_with_jacobian::<_, 3, 2, 6>(&robot, &x, &torque, h).unwrap();
+        note(0, xf.as_slice(), xg.as_slice(), "RK4 step", &x);
+        note(1, ff.as_slice(), fg.as_slice(), "RK4 step's Jacobian", &x);
+        let qf = robot.process_noise(&mut cache, &x, sigma_tau, h).unwrap();
+        let qg = general::process_noise(&robot, &x, sigma_tau, h).unwrap();
+        note(2, qf.as_slice(), qg.as_slice(), "process noise", &x);
+        let (pf, jf) = robot.impact_with_jacobian(&x).unwrap();
+        let (pg, jg) = general::impact_with_jacobian(&robot, &x).unwrap();
+        note(3, pf.as_slice(), pg.as_slice(), "impact map", &x);
+        note(4, jf.as_slice(), jg.as_slice(), "impact map's Jacobian", &x);
+        let (zf, gf) = robot.swing_foot_height_gradient(&x).unwrap();
+        let (zg, gg) = general::swing_foot_height_gradient(&robot, &x).unwrap();
+        note(5, &[zf], &[zg], "swing foot height", &x);
+        note(
+            5,
+            gf.as_slice(),
+            gg.as_slice(),
+            "swing foot height's gradient",
+            &x,
+        );
+        // The encoder update from a full covariance (one prediction of P0), with the
+        // measurement of a state off the estimate.
+        let p0: Matrix6 = EkfParams::default().initial_covariance();
+        let p = ff * p0 * ff.transpose() + qf;
+        let mut x_true = x;
+        x_true[3] += 2e-3;
+        x_true[4] -= 1e-3;
+        x_true[0] += 0.05;
+        x_true[1] -= 0.03;
+        for velocities in [false, true] {
+            let m = sensor.measure(0.0, &robot, &x_true, velocities);
+            let (mut xa, mut pa) = (x, p);
+            robot.encoder_update(&mut xa, &mut pa, &m, &noise).unwrap();
+            let (mut xb, mut pb) = (x, p);
+            general::encoder_update::<3, 2, 6>(&mut xb, &mut pb, &m, &noise).unwrap();
+            note(
+                6,
+                xa.as_slice(),
+                xb.as_slice(),
+                "encoder update's estimate",
+                &x,
+            );
+            note(
+                7,
+                pa.as_slice(),
+                pb.as_slice(),
+                "encoder update's covariance",
+                &x,
+            );
+        }
+    }
+    eprintln!(
+        "fast path against the general default, largest relative differences: step {:e}, F {:e}, \
+         Q {:e}, impact {:e}, J_impact {:e}, foot height {:e}, update x {:e}, P {:e}",
+        worst[0], worst[1], worst[2], worst[3], worst[4], worst[5], worst[6], worst[7]
+    );
 }

@@ -12,16 +12,16 @@
 
 use biped_core::control::ControllerParams;
 use biped_core::control::rabbit::RabbitController;
-use biped_core::observer::StateObserver;
 use biped_core::observer::ekf::{EkfParams, MeasurementNoise};
 use biped_core::observer::generic::{rk4_step, rk4_with_jacobian, swing_flow};
 use biped_core::observer::lie::lie_map;
-use biped_core::observer::rabbit::ekf::{RabbitEkf, impact_with_jacobian};
 use biped_core::observer::rabbit::observability::{
     self, PAIRS, RabbitMapEval, best_pair, minima_along_gait,
 };
 use biped_core::observer::rabbit::smo::{DEFAULT_PAIR, RabbitSmoParams};
 use biped_core::observer::registry::{EstimatorContext, EstimatorSettings};
+use biped_core::observer::{EkfModel, StateObserver};
+use biped_core::robots::rabbit::estimators::RabbitEkf;
 use biped_core::robots::rabbit::hzd::{VirtualConstraints, ZeroDynamics};
 use biped_core::robots::rabbit::{Rabbit, RabbitState};
 use biped_core::robots::{Friction, Robot};
@@ -499,7 +499,7 @@ fn the_ekfs_jacobians_match_central_differences() {
         let flow = swing_flow::<_, f64, 5, 4, 10>(&g.robot, &x, &torque).unwrap();
         let robot_flow = g.robot.flow(&x, &torque, Friction::NONE, &mut ());
         assert!((flow - robot_flow).amax() < 1e-10 * (1.0 + robot_flow.amax()));
-        let (xp, jd) = impact_with_jacobian(&g.robot, &x).unwrap();
+        let (xp, jd) = g.robot.impact_with_jacobian(&x).unwrap();
         let imp = |x: &RabbitState| g.robot.impact(x).unwrap().x_plus;
         assert!((xp - imp(&x)).amax() < 1e-12);
         assert_close(&jd, &central_difference(&x, imp, 1e-6), 1e-6, "impact map");

@@ -1,34 +1,43 @@
-//! An extended Kalman filter on the hybrid model, from the joint encoders only (issue 13,
-//! item 4b).
+//! The extended Kalman filter on the hybrid model, from the joint encoders only (issue 13,
+//! item 4b), written once for every robot (issue 22, item 2): [`Ekf`]`<R>` for any robot
+//! implementing [`EkfModel`], whose default methods are the general forms ([`general`]) and
+//! which a robot may override with a closed-form fast path (the three-link biped's:
+//! `robots/three_link/ekf.rs`, tested equal to the defaults).
 //!
 //! The filter runs at the sample period `h` on the nominal model (the one the controller
-//! uses), with the state `x = [δ̇1, δ̇2, ψ̇, δ1, δ2, ψ]` and its covariance `P`:
+//! uses), with the state `x = [q̇; q]` of size `S = 2N` (`[δ̇1, δ̇2, ψ̇, δ1, δ2, ψ]` for the
+//! three-link biped, `[δ̇1, δ̇2, κ̇1, κ̇2, ψ̇, δ1, δ2, κ1, κ2, ψ]` for RABBIT) and its covariance
+//! `P`:
 //!
 //! * **Prediction** (eq. 3 of the paper under the held torque `Γ`): one classical RK4 step
 //!   `x⁺ = φ_h(x) = x + h/6 (k1 + 2 k2 + 2 k3 + k4)` of `ẋ = f(x) + g(x) Γ`, the prediction
 //!   every observer of the crate makes, and
-//!   `P⁺ = F P Fᵀ + Q` with `F = ∂φ_h/∂x` the **exact** Jacobian of that discrete step, by the
-//!   chain rule through the stages: with `J_i = ∂(f + g Γ)/∂x` at stage `i`
-//!   ([`BipedModel::flow_jacobian_cached`], dual numbers over the velocities and the closed-form
-//!   angle derivatives),
-//!   `K1 = J1`, `K2 = J2 (I + h/2 K1)`, `K3 = J3 (I + h/2 K2)`, `K4 = J4 (I + h K3)`,
-//!   `F = I + h/6 (K1 + 2 K2 + 2 K3 + K4)`. A test compares `F` with dual numbers
-//!   (`DualSVec64<6>`) pushed through the whole RK4 step of the generic model.
+//!   `P⁺ = F P Fᵀ + Q` with `F = ∂φ_h/∂x` the **exact** Jacobian of that discrete step
+//!   ([`EkfModel::step_with_jacobian`]; by default `DualSVec64<S>` pushed through the four
+//!   stages of the swing model, [`crate::observer::generic::rk4_with_jacobian`]).
 //! * **Process noise** `Q`: an unmodelled generalised force `w` (white, spectral density
-//!   `σ_τ²` on each of the three equations of motion) enters as `q̈ = D⁻¹(B Γ - C q̇ - G + w)`,
+//!   `σ_τ²` on each of the `N` equations of motion) enters as `q̈ = D⁻¹(B Γ - C q̇ - G + w)`,
 //!   so the accelerations carry the noise density `W = σ_τ² D⁻²` (`D` at the estimate), and
 //!   over one period (Van Loan, to first order in `h J`)
-//!   `Q = [h W, h²/2 W; h²/2 W, h³/3 W]` in the ordering `[q̇; q]`.
-//! * **Update** with `y = [δ1, δ2]` (and `[δ̇1, δ̇2]` when the measurement carries them):
-//!   `H` selects those coordinates, the innovation of an angle is taken modulo 2π
-//!   ([`crate::robots::angle_diff`]: angles have no chart), `S = H P Hᵀ + R`,
+//!   `Q = [h W, h²/2 W; h²/2 W, h³/3 W]` in the ordering `[q̇; q]`
+//!   ([`EkfModel::process_noise`]).
+//! * **Update** with the `U` joint angles `y` (and their velocities when the measurement
+//!   carries them): `H` selects those coordinates, the innovation of an angle is taken modulo
+//!   2π ([`crate::robots::angle_diff`]: angles have no chart), `S = H P Hᵀ + R`,
 //!   `K = P Hᵀ S⁻¹` (Cholesky of `S`), `x += K ν`, and the Joseph form
 //!   `P = (I - K H) P (I - K H)ᵀ + K R Kᵀ`, symmetrised, which stays positive definite under
-//!   rounding (Bucy & Joseph 1968; Grewal & Andrews, *Kalman Filtering*, §6.4).
+//!   rounding (Bucy & Joseph 1968; Grewal & Andrews, *Kalman Filtering*, §6.4). The rates are
+//!   a second, sequential update ([`EkfModel::encoder_update`]; `R` is diagonal, so the two
+//!   equal one joint update, which the three-link robot makes).
 //! * **Impact** (the contact switch, `dt` after the last sample): prediction over `dt`, then
 //!   the impact map (eq. 25) `x̂⁺ = Δ(x̂⁻)` and `P⁺ = J_Δ P J_Δᵀ + Q_Δ`, `J_Δ` the exact Jacobian
-//!   of the impact map (dual numbers through [`BipedModel::impact`]) and `Q_Δ` an optional
-//!   velocity variance for an imperfect impact model.
+//!   of the impact map with its relabelling (dual numbers through [`EkfModel::impact_map`]),
+//!   `Q_Δ` an optional velocity variance for an imperfect impact model and the widening for a
+//!   contact sensed up to a sample late.
+//! * **`ekf-geometry`** ([`Ekf::with_contact_geometry`]): at each sensed contact, before the
+//!   impact map, the swing foot's height is zero (both feet on flat ground) as a scalar
+//!   pseudo-measurement of the angles, `0 = z_foot(q̂)`, linearised by dual numbers
+//!   ([`EkfModel::swing_foot_height_gradient`]).
 //!
 //! **Measurement noise** from the sensor model ([`crate::simulate::SensorConfig`]): a joint
 //! angle read from a motor-side encoder of `c` counts per revolution behind a gear of ratio `N`
@@ -39,23 +48,22 @@
 //! from the encoders: the differentiator's best worst-case error (see
 //! [`MeasurementNoise::from_sensor`]). The filter reads them from the scenario when it is built.
 //!
-//! What the filter assumes (see `docs/decisions.md`): the model is known (masses, lengths,
-//! inertias: the plant may differ, then `Q` is what absorbs it), the torque applied is the one
-//! commanded, the contact is sensed at the impact; it needs no flat ground (it never uses the
-//! two-feet-on-the-ground relation).
+//! What the filter assumes (see `docs/decisions.md` §20, §28): the model is known (masses,
+//! lengths, inertias: the plant may differ, then `Q` is what absorbs it), the torque applied is
+//! the one commanded, the contact is sensed at the impact; `ekf` needs no flat ground (it never
+//! uses the two-feet-on-the-ground relation), `ekf-geometry` does.
 
+use super::generic::{dual_jacobian, rk4_with_jacobian};
 use super::{GainError, Measurement, ObserverDiagnostics, ObserverFault, StateObserver};
-use crate::ad::spd3_inverse;
-use crate::control::generalised;
-use crate::robots::angle_diff;
-use crate::robots::three_link::trig::TrigCache;
-use crate::robots::three_link::{BipedModel, StateVector};
+use crate::Scalar;
+use crate::robots::three_link::ThreeLinkBiped;
+use crate::robots::{Robot, SwingDynamics, angle_diff};
 use crate::sensing::differentiator::{DifferentiatorSpec, optimal_worst_case_error};
 use crate::simulate::{SensorConfig, VelocitySource};
-use nalgebra::{Matrix3, SMatrix, SVector, Vector2, Vector3};
+use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
-/// A 6×6 matrix (the covariance, the Jacobians).
+/// A 6×6 matrix (the three-link biped's covariance and Jacobians).
 pub type Matrix6 = SMatrix<f64, 6, 6>;
 
 /// The smallest measurement variance (rad², or (rad/s)² for velocities): ideal sensors are
@@ -66,7 +74,7 @@ pub const MEASUREMENT_VARIANCE_FLOOR: f64 = 1e-12;
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct EkfParams {
-    /// `σ_τ`: spectral density of the unmodelled generalised force on each of the three
+    /// `σ_τ`: spectral density of the unmodelled generalised force on each of the robot's
     /// equations of motion (N·m·√s), the process noise `Q` (module documentation). White noise
     /// of density `σ_τ` changes the momentum over a step of `T = 0.4` s as much as a constant
     /// torque error `τ_u = σ_τ / √T` does (`σ_τ² T = (τ_u T)²`), so a plant with an
@@ -144,13 +152,18 @@ impl EkfParams {
         Ok(())
     }
 
-    /// The initial covariance `P0 = diag(σ_v², σ_v², σ_v², σ_q², σ_q², σ_q²)`.
-    pub fn initial_covariance(&self) -> Matrix6 {
+    /// The initial covariance of a state `[q̇; q]` of size `S`,
+    /// `P0 = diag(σ_v², …, σ_v², σ_q², …, σ_q²)` (`S/2` of each).
+    pub fn initial_covariance<const S: usize>(&self) -> SMatrix<f64, S, S> {
         let (v, a) = (
             self.initial_velocity_std.powi(2),
             self.initial_angle_std.powi(2),
         );
-        Matrix6::from_diagonal(&SVector::<f64, 6>::from_column_slice(&[v, v, v, a, a, a]))
+        SMatrix::from_diagonal(&SVector::<f64, S>::from_fn(
+            |i, _| {
+                if i < S / 2 { v } else { a }
+            },
+        ))
     }
 }
 
@@ -213,20 +226,226 @@ impl MeasurementNoise {
 pub const NAME: &str = "ekf";
 /// Its registry name with the impact geometry as a pseudo-measurement.
 pub const NAME_GEOMETRY: &str = "ekf-geometry";
+/// What the EKF needs of a robot beyond the seam: its impact map and swing foot over any
+/// scalar (for their exact Jacobians), and the pieces of the filter a robot may compute in
+/// closed form. `N` is the configuration size, `U` the number of actuated (and measured)
+/// joints, `S = 2N` the state size (stable Rust cannot write `2N` as a const expression).
+///
+/// The default methods are the general forms of [`general`], written once over
+/// [`SwingDynamics`] and dual numbers; a robot overrides one only with a fast path that
+/// computes the same mathematics, tested equal to the default (the three-link biped:
+/// `robots/three_link/ekf.rs`). The encoders read the first `U` coordinates of `q` and of
+/// `q̇` (the actuated joints, in that order): [`Ekf::new`] checks it on the robot's
+/// [`Robot::joint_angles`] and [`Robot::joint_velocities`].
+pub trait EkfModel<const N: usize, const U: usize, const S: usize>:
+    Robot<State = SVector<f64, S>, Torque = SVector<f64, U>> + SwingDynamics<N, U>
+{
+    /// What the robot's fast path keeps across samples (the three-link biped's `sin_cos`
+    /// cache of the estimate's angles); `()` for the general forms. A filter starts, and
+    /// restarts at [`StateObserver::reset`], from `Default`.
+    type EkfCache: Clone + std::fmt::Debug + Default + Send + Sync + 'static;
 
-/// The extended Kalman filter (see the module documentation for its equations).
+    /// The impact map with its relabelling, `x⁺ = Δ(x⁻)` (eq. 25; [`Robot::impact`]'s
+    /// `x_plus`), over any scalar, so that dual numbers give its Jacobian. `None` if singular.
+    fn impact_map<T: Scalar>(&self, x_minus: &SVector<T, S>) -> Option<SVector<T, S>>;
+
+    /// The swing foot's height above the ground at the configuration `q` (m), over any
+    /// scalar. The default reads it from [`SwingDynamics::landmarks`], which builds the list
+    /// of the centres of mass (an allocation): a robot whose EKF must allocate nothing per
+    /// sample overrides it with its kinematics.
+    fn swing_foot_height<T: Scalar>(&self, q: &SVector<T, N>) -> T {
+        self.landmarks(q).swing_foot[1]
+    }
+
+    /// `(φ_h(x), ∂φ_h/∂x)`: one RK4 step of the nominal swing model (no friction) under the
+    /// held `torque` and its exact Jacobian. Default: `DualSVec64<S>` pushed through the four
+    /// stages of the swing model, [`crate::observer::generic::rk4_with_jacobian`].
+    fn step_with_jacobian(
+        &self,
+        cache: &mut Self::EkfCache,
+        x: &SVector<f64, S>,
+        torque: &SVector<f64, U>,
+        h: f64,
+    ) -> Option<(SVector<f64, S>, SMatrix<f64, S, S>)> {
+        let _ = cache; // the general form keeps nothing between samples
+        rk4_with_jacobian::<Self, N, U, S>(self, x, torque, h)
+    }
+
+    /// The process noise `Q` over `h` at the estimate `x` for the force noise density
+    /// `sigma_tau` (module documentation). Default: [`general::process_noise`].
+    fn process_noise(
+        &self,
+        cache: &mut Self::EkfCache,
+        x: &SVector<f64, S>,
+        sigma_tau: f64,
+        h: f64,
+    ) -> Option<SMatrix<f64, S, S>> {
+        let _ = cache; // the general form keeps nothing between samples
+        general::process_noise(self, x, sigma_tau, h)
+    }
+
+    /// `(Δ(x⁻), ∂Δ/∂x)`: the impact map at `x_minus` and its exact Jacobian. Default:
+    /// [`general::impact_with_jacobian`].
+    fn impact_with_jacobian(
+        &self,
+        x_minus: &SVector<f64, S>,
+    ) -> Option<(SVector<f64, S>, SMatrix<f64, S, S>)> {
+        general::impact_with_jacobian(self, x_minus)
+    }
+
+    /// `(z_foot(q), ∂z_foot/∂x)`: the swing foot's height at the angles of `x` and its
+    /// gradient with respect to the state (zero on the velocities), the contact
+    /// pseudo-measurement's `H`. Default: [`general::swing_foot_height_gradient`].
+    fn swing_foot_height_gradient(&self, x: &SVector<f64, S>) -> Option<(f64, SVector<f64, S>)> {
+        general::swing_foot_height_gradient(self, x)
+    }
+
+    /// The update of `x` and `p` with one sample of the encoders, with the variances of
+    /// `noise`. Default: [`general::encoder_update`].
+    fn encoder_update(
+        &self,
+        x: &mut SVector<f64, S>,
+        p: &mut SMatrix<f64, S, S>,
+        m: &Measurement<SVector<f64, U>>,
+        noise: &MeasurementNoise,
+    ) -> Result<(), ObserverFault> {
+        general::encoder_update::<N, U, S>(x, p, m, noise)
+    }
+}
+
+/// The general forms behind [`EkfModel`]'s default methods, for any robot (the step's is
+/// [`crate::observer::generic::rk4_with_jacobian`]); callable on a robot that overrides them,
+/// so a fast path can be tested against them.
+pub mod general {
+    use super::{EkfModel, MeasurementNoise, dual_jacobian, fault, joseph_update};
+    use crate::observer::{Measurement, ObserverFault};
+    use crate::robots::SwingDynamics;
+    use nalgebra::{SMatrix, SVector};
+    use num_dual::{Derivative, DualSVec64};
+
+    /// The default of [`EkfModel::process_noise`]: a white unmodelled generalised force of
+    /// spectral density `sigma_tau²` on each of the `N` equations of motion, at the angles `q`
+    /// of `x`: `W = σ_τ² D⁻²` (`D⁻¹` by Cholesky), `Q = [h W, h²/2 W; h²/2 W, h³/3 W]` in the
+    /// ordering `[q̇; q]` (Van Loan to first order in `h J`: module documentation). `None` if
+    /// `D` is not positive definite.
+    pub fn process_noise<R, const N: usize, const U: usize, const S: usize>(
+        robot: &R,
+        x: &SVector<f64, S>,
+        sigma_tau: f64,
+        h: f64,
+    ) -> Option<SMatrix<f64, S, S>>
+    where
+        R: SwingDynamics<N, U>,
+    {
+        debug_assert_eq!(S, 2 * N, "a state is [q̇; q]");
+        let q = SVector::<f64, N>::from_fn(|i, _| x[N + i]);
+        let dinv = robot.mass_matrix(&q).cholesky()?.inverse();
+        let w = dinv * dinv * sigma_tau.powi(2);
+        let mut out = SMatrix::<f64, S, S>::zeros();
+        for (a, b, c) in [
+            (0, 0, h),
+            (0, N, h * h / 2.0),
+            (N, 0, h * h / 2.0),
+            (N, N, h * h * h / 3.0),
+        ] {
+            for i in 0..N {
+                for j in 0..N {
+                    out[(a + i, b + j)] = w[(i, j)] * c;
+                }
+            }
+        }
+        Some(out)
+    }
+
+    /// The default of [`EkfModel::impact_with_jacobian`]: value and Jacobian of
+    /// [`EkfModel::impact_map`] in one evaluation on `DualSVec64<S>`; `None` where the map
+    /// is singular or either is not finite.
+    pub fn impact_with_jacobian<R, const N: usize, const U: usize, const S: usize>(
+        robot: &R,
+        x_minus: &SVector<f64, S>,
+    ) -> Option<(SVector<f64, S>, SMatrix<f64, S, S>)>
+    where
+        R: EkfModel<N, U, S>,
+    {
+        dual_jacobian(x_minus, |xd| robot.impact_map(xd))
+    }
+
+    /// The default of [`EkfModel::swing_foot_height_gradient`]: [`EkfModel::swing_foot_height`]
+    /// on `DualSVec64<N>` over the angles, the gradient placed in the angles' columns; `None`
+    /// if the height or its gradient is not finite.
+    pub fn swing_foot_height_gradient<R, const N: usize, const U: usize, const S: usize>(
+        robot: &R,
+        x: &SVector<f64, S>,
+    ) -> Option<(f64, SVector<f64, S>)>
+    where
+        R: EkfModel<N, U, S>,
+    {
+        let q = SVector::<DualSVec64<N>, N>::from_fn(|i, _| {
+            DualSVec64::<N>::from_re(x[N + i]).derivative(i)
+        });
+        let z = robot.swing_foot_height(&q);
+        let mut h = SVector::<f64, S>::zeros();
+        if let Derivative(Some(d)) = &z.eps {
+            for i in 0..N {
+                h[N + i] = d[i];
+            }
+        }
+        (z.re.is_finite() && h.iter().all(|v| v.is_finite())).then_some((z.re, h))
+    }
+
+    /// The default of [`EkfModel::encoder_update`]: the `U` joint angles (state indices
+    /// `N..N+U`, innovations modulo 2π) in one Joseph update, then, when the measurement
+    /// carries them, the `U` joint rates (indices `0..U`) in a second one. `R` is diagonal, so
+    /// the two equal one joint update of `2U` measurements, which a const size `U + U` cannot
+    /// be written for.
+    pub fn encoder_update<const N: usize, const U: usize, const S: usize>(
+        x: &mut SVector<f64, S>,
+        p: &mut SMatrix<f64, S, S>,
+        m: &Measurement<SVector<f64, U>>,
+        noise: &MeasurementNoise,
+    ) -> Result<(), ObserverFault> {
+        let not_pd = |x: &SVector<f64, S>| {
+            fault("innovation covariance H P Hᵀ + R not positive definite", x)
+        };
+        let q = m.q_rel;
+        joseph_update(
+            x,
+            p,
+            std::array::from_fn(|j| N + j),
+            std::array::from_fn(|j| q[j]),
+            [noise.angle; U],
+            [true; U],
+        )
+        .map_err(|()| not_pd(x))?;
+        if let Some(v) = m.qdot_rel {
+            joseph_update(
+                x,
+                p,
+                std::array::from_fn(|j| j),
+                std::array::from_fn(|j| v[j]),
+                [noise.velocity; U],
+                [false; U],
+            )
+            .map_err(|()| not_pd(x))?;
+        }
+        Ok(())
+    }
+}
+
+/// The extended Kalman filter of robot `R` (see the module documentation for its equations).
 #[derive(Clone, Debug)]
-pub struct EkfObserver {
-    model: BipedModel,
-    /// Settings (validated by [`EkfObserver::new`]).
+pub struct Ekf<R: EkfModel<N, U, S>, const N: usize, const U: usize, const S: usize> {
+    /// The nominal robot the filter predicts with.
+    robot: R,
+    /// Settings (validated by [`Ekf::new`]).
     params: EkfParams,
     noise: MeasurementNoise,
-    x_hat: StateVector,
-    p: Matrix6,
-    x_hat0: StateVector,
-    p0: Matrix6,
-    /// `sin_cos` of the estimate's angles, kept across samples (see [`TrigCache`]).
-    trig: TrigCache,
+    x_hat: SVector<f64, S>,
+    p: SMatrix<f64, S, S>,
+    x_hat0: SVector<f64, S>,
+    p0: SMatrix<f64, S, S>,
+    /// The robot's fast-path memory, kept across samples ([`EkfModel::EkfCache`]).
+    cache: R::EkfCache,
     /// Variance of the swing foot's height at a sensed contact (m²) when the impact geometry
     /// is a pseudo-measurement; `None` otherwise.
     contact_height_var: Option<f64>,
@@ -237,15 +456,120 @@ pub struct EkfObserver {
     measured: bool,
 }
 
-/// `J M` for a Jacobian of the flow `J = [[A, B], [I, 0]]` (its lower half is `∂q̇/∂x`):
-/// the upper half is a 3×6 by 6×6 product, the lower half the upper rows of `M`.
-#[inline]
-fn flow_jacobian_times(j: &Matrix6, m: &Matrix6) -> Matrix6 {
-    let top = j.fixed_rows::<3>(0) * m;
-    let mut out = Matrix6::zeros();
-    out.fixed_rows_mut::<3>(0).copy_from(&top);
-    out.fixed_rows_mut::<3>(3).copy_from(&m.fixed_rows::<3>(0));
-    out
+/// The three-link biped's EKF (its closed-form fast path, `robots/three_link/ekf.rs`).
+pub type EkfObserver = Ekf<ThreeLinkBiped, 3, 2, 6>;
+
+impl<R: EkfModel<N, U, S>, const N: usize, const U: usize, const S: usize> Ekf<R, N, U, S> {
+    /// A new filter with initial estimate `x_hat0` (just before an impact, as the paper's: the
+    /// closed loop applies the impact map to it and to `P0` first) and the measurement
+    /// variances `noise`.
+    ///
+    /// # Panics
+    /// If the robot's encoders do not read the first `U` coordinates of `q` and `q̇`
+    /// ([`EkfModel`]): a robot implementation's error, not a user's.
+    pub fn new(
+        robot: R,
+        params: EkfParams,
+        noise: MeasurementNoise,
+        x_hat0: SVector<f64, S>,
+    ) -> Result<Self, GainError> {
+        // The encoder update's selection: joint j is q[j] at state index N + j.
+        let probe = SVector::<f64, S>::from_fn(|i, _| i as f64);
+        assert!(
+            S == 2 * N
+                && (0..U).all(|j| {
+                    robot.joint_angles(&probe)[j] == (N + j) as f64
+                        && robot.joint_velocities(&probe)[j] == j as f64
+                }),
+            "{}: the EKF needs x = [q̇; q] with the encoders on the first U coordinates",
+            robot.name()
+        );
+        params.validate()?;
+        for (field, v) in [("angle", noise.angle), ("velocity", noise.velocity)] {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(GainError {
+                    field: format!("ekf measurement variance ({field})"),
+                    value: v,
+                    reason: "must be > 0 and finite".into(),
+                });
+            }
+        }
+        let p0 = params.initial_covariance();
+        Ok(Self {
+            robot,
+            params,
+            noise,
+            x_hat: x_hat0,
+            p: p0,
+            x_hat0,
+            p0,
+            cache: R::EkfCache::default(),
+            contact_height_var: None,
+            measured: false,
+        })
+    }
+
+    /// Uses the impact geometry at each contact (`ekf-geometry`): the swing foot's height is
+    /// zero to within the contact's own uncertainty, `σ² = tol²/3 + (v h)²/3` with `tol` the
+    /// ground tolerance (the foot touches anywhere in `[0, tol]`) and `v h` how far a foot
+    /// landing at `v = 1` m/s moves in one sample period `h = 1 / sample_rate` (the contact is
+    /// sensed up to one sample late).
+    pub fn with_contact_geometry(mut self, ground_tolerance: f64, sample_rate: f64) -> Self {
+        self.contact_height_var = Some(contact_height_variance(ground_tolerance, sample_rate));
+        self
+    }
+
+    /// The settings (validated when the filter was built).
+    pub fn params(&self) -> &EkfParams {
+        &self.params
+    }
+
+    /// The measurement variances in use.
+    pub fn noise(&self) -> MeasurementNoise {
+        self.noise
+    }
+
+    /// The covariance `P` of the current estimate.
+    pub fn covariance(&self) -> &SMatrix<f64, S, S> {
+        &self.p
+    }
+
+    /// Prediction of the estimate and its covariance over `h` under the held `torque`.
+    fn predict(&mut self, torque: &SVector<f64, U>, h: f64) -> Result<(), ObserverFault> {
+        if h == 0.0 {
+            return Ok(());
+        }
+        let x = self.x_hat;
+        let not_pd = || fault("inertia matrix not positive definite at the estimate", &x);
+        let (x_next, f) = self
+            .robot
+            .step_with_jacobian(&mut self.cache, &x, torque, h)
+            .ok_or_else(not_pd)?;
+        let q = self
+            .robot
+            .process_noise(&mut self.cache, &x, self.params.force_noise_density, h)
+            .ok_or_else(not_pd)?;
+        let mut p = f * self.p * f.transpose() + q;
+        symmetrise(&mut p);
+        self.x_hat = x_next;
+        self.p = p;
+        Ok(())
+    }
+
+    /// The pseudo-measurement `0 = z_foot(q̂)` (Joseph form, scalar innovation).
+    fn correct_contact(&mut self, r: f64) -> Result<(), ObserverFault> {
+        let (z, h) = self
+            .robot
+            .swing_foot_height_gradient(&self.x_hat)
+            .ok_or_else(|| fault("non-finite swing foot height at the estimate", &self.x_hat))?;
+        contact_update(&mut self.x_hat, &mut self.p, &h, z, r)
+            .map_err(|()| fault(CONTACT_VARIANCE_FAULT, &self.x_hat))
+    }
+
+    /// Non-finite estimate or covariance, or a variance that is not positive: a fault.
+    fn check(&self) -> Result<(), ObserverFault> {
+        check_filter(&self.x_hat, &self.p, S, &self.x_hat)
+    }
 }
 
 pub(crate) fn symmetrise<const N: usize>(p: &mut SMatrix<f64, N, N>) {
@@ -258,58 +582,12 @@ pub(crate) fn symmetrise<const N: usize>(p: &mut SMatrix<f64, N, N>) {
     }
 }
 
-/// One RK4 step of the flow under the generalised torque `tau` and the exact Jacobian of
-/// the step, `(φ_h(x), ∂φ_h/∂x)` (module documentation).
-pub(crate) fn rk4_with_jacobian(
-    model: &BipedModel,
-    trig: &mut TrigCache,
-    x: &StateVector,
-    tau: &Vector3<f64>,
-    h: f64,
-) -> Option<(StateVector, Matrix6)> {
-    let (k1, j1) = model.flow_jacobian_cached(x, tau, trig)?;
-    let (k2, j2) = model.flow_jacobian_cached(&(x + k1 * (h / 2.0)), tau, trig)?;
-    let (k3, j3) = model.flow_jacobian_cached(&(x + k2 * (h / 2.0)), tau, trig)?;
-    let (k4, j4) = model.flow_jacobian_cached(&(x + k3 * h), tau, trig)?;
-    // K_i = ∂k_i/∂x by the chain rule through the stage points.
-    let kk1 = j1;
-    let kk2 = j2 + flow_jacobian_times(&j2, &kk1) * (h / 2.0);
-    let kk3 = j3 + flow_jacobian_times(&j3, &kk2) * (h / 2.0);
-    let kk4 = j4 + flow_jacobian_times(&j4, &kk3) * h;
-    let x_next = x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
-    let f = Matrix6::identity() + (kk1 + kk2 * 2.0 + kk3 * 2.0 + kk4) * (h / 6.0);
-    Some((x_next, f))
-}
-
-/// The process noise over `h` at the estimate `x` for the force noise density `sigma_tau`
-/// (module documentation).
-pub(crate) fn process_noise(
-    model: &BipedModel,
-    trig: &mut TrigCache,
-    sigma_tau: f64,
-    x: &StateVector,
-    h: f64,
-) -> Option<Matrix6> {
-    let t = trig.get(&[x[3], x[4], x[5]]);
-    let [s1, s2, _] = t.s;
-    let [c1, c2, _] = t.c;
-    let d = model.mass_matrix_trig(c1 * c2 + s1 * s2, c1);
-    let dinv: Matrix3<f64> = spd3_inverse(&d)?;
-    let w = dinv * dinv * sigma_tau.powi(2);
-    let mut q = Matrix6::zeros();
-    q.fixed_view_mut::<3, 3>(0, 0).copy_from(&(w * h));
-    q.fixed_view_mut::<3, 3>(0, 3)
-        .copy_from(&(w * (h * h / 2.0)));
-    q.fixed_view_mut::<3, 3>(3, 0)
-        .copy_from(&(w * (h * h / 2.0)));
-    q.fixed_view_mut::<3, 3>(3, 3)
-        .copy_from(&(w * (h * h * h / 3.0)));
-    Some(q)
-}
-
 /// The Joseph-form update of the estimate `x` and covariance `p` (any state size `N`) with
 /// `M` measured coordinates `idx` of the state, values `y`, variances `r`, angle or not
 /// (innovation modulo 2π). `Err` if `H P Hᵀ + R` is not positive definite.
+// Inlined into each caller, as it was when the three-link filter was its only caller (a call
+// copies the 6×6 covariance in and out: about 50 instructions a sample).
+#[inline]
 pub(crate) fn joseph_update<const N: usize, const M: usize>(
     x: &mut SVector<f64, N>,
     p: &mut SMatrix<f64, N, N>,
@@ -355,58 +633,11 @@ pub(crate) fn joseph_update<const N: usize, const M: usize>(
     *p = p_new;
     Ok(())
 }
-
-/// The swing foot's height at the angles of `x` and its gradient with respect to them, by
-/// dual numbers through the kinematics: `(z_foot(q), ∂z_foot/∂q)`.
-pub(crate) fn foot_height_gradient(model: &BipedModel, x: &StateVector) -> (f64, Vector3<f64>) {
-    use num_dual::{Derivative, DualSVec64};
-    let q: Vector3<DualSVec64<3>> =
-        Vector3::from_fn(|i, _| DualSVec64::<3>::from_re(x[3 + i]).derivative(i));
-    let z = model.kinematics(&q).swing_foot[1];
-    let mut g = Vector3::zeros();
-    if let Derivative(Some(d)) = &z.eps {
-        for i in 0..3 {
-            g[i] = d[i];
-        }
-    }
-    (z.re, g)
-}
-
-/// The impact map at `x_minus` and its exact Jacobian (dual numbers in the six directions).
-pub(crate) fn impact_with_jacobian(
-    model: &BipedModel,
-    x_minus: &StateVector,
-) -> Option<(StateVector, Matrix6)> {
-    use num_dual::{Derivative, DualSVec64};
-    let x_plus = model.impact(x_minus)?.x_plus;
-    let xd: SVector<DualSVec64<6>, 6> =
-        SVector::from_fn(|i, _| DualSVec64::<6>::from_re(x_minus[i]).derivative(i));
-    let xd_plus = model.impact(&xd)?.x_plus;
-    let mut jd = Matrix6::zeros();
-    for i in 0..6 {
-        if let Derivative(Some(g)) = &xd_plus[i].eps {
-            for j in 0..6 {
-                jd[(i, j)] = g[j];
-            }
-        }
-    }
-    Some((x_plus, jd))
-}
-
 /// Widens the covariance `p` just after the impact map (any state size `N`, the state's first
-/// six entries `[q̇; q]`) for a contact sensed up to `contact_delay` late, plus the impact
-/// model's own velocity variance `impact_velocity_var` (module documentation).
+/// `2 dof` entries `[q̇; q]` of a robot of `dof` coordinates) for a contact sensed up to
+/// `contact_delay` late, plus the impact model's own velocity variance `impact_velocity_var`
+/// (module documentation).
 pub(crate) fn widen_for_late_contact<const N: usize>(
-    p: &mut SMatrix<f64, N, N>,
-    contact_delay: f64,
-    impact_velocity_var: f64,
-) {
-    widen_for_late_contact_dof(p, 3, contact_delay, impact_velocity_var);
-}
-
-/// [`widen_for_late_contact`] for a robot of `dof` coordinates, the state's first `2 dof`
-/// entries `[q̇; q]` (RABBIT's EKF: `dof = 5`).
-pub(crate) fn widen_for_late_contact_dof<const N: usize>(
     p: &mut SMatrix<f64, N, N>,
     dof: usize,
     contact_delay: f64,
@@ -422,122 +653,6 @@ pub(crate) fn widen_for_late_contact_dof<const N: usize>(
     for i in 0..dof {
         p[(i, i)] += qd;
         p[(i + dof, i + dof)] += qa;
-    }
-}
-
-/// The update with one sample of the encoders (any state size `N`, the state's first six
-/// entries `[q̇; q]`): the joint angles, and the joint velocities when the measurement carries
-/// them, with the variances of `noise`.
-pub(crate) fn encoder_update<const N: usize>(
-    x: &mut SVector<f64, N>,
-    p: &mut SMatrix<f64, N, N>,
-    m: &Measurement,
-    noise: &MeasurementNoise,
-) -> Result<(), ObserverFault> {
-    let (ra, rv) = (noise.angle, noise.velocity);
-    let res = match m.qdot_rel {
-        Some(v) => joseph_update(
-            x,
-            p,
-            [3, 4, 0, 1],
-            [m.q_rel[0], m.q_rel[1], v[0], v[1]],
-            [ra, ra, rv, rv],
-            [true, true, false, false],
-        ),
-        None => joseph_update(
-            x,
-            p,
-            [3, 4],
-            [m.q_rel[0], m.q_rel[1]],
-            [ra, ra],
-            [true, true],
-        ),
-    };
-    res.map_err(|()| {
-        fault(
-            "innovation covariance H P Hᵀ + R not positive definite",
-            &x.fixed_rows::<6>(0).into_owned(),
-        )
-    })
-}
-
-impl EkfObserver {
-    /// A new filter with initial estimate `x_hat0` (just before an impact, as the paper's: the
-    /// closed loop applies the impact map to it and to `P0` first) and the measurement
-    /// variances `noise`.
-    pub fn new(
-        model: BipedModel,
-        params: EkfParams,
-        noise: MeasurementNoise,
-        x_hat0: StateVector,
-    ) -> Result<Self, GainError> {
-        params.validate()?;
-        for (field, v) in [("angle", noise.angle), ("velocity", noise.velocity)] {
-            if !(v > 0.0 && v.is_finite()) {
-                return Err(GainError {
-                    field: format!("ekf measurement variance ({field})"),
-                    value: v,
-                    reason: "must be > 0 and finite".into(),
-                });
-            }
-        }
-        let p0 = params.initial_covariance();
-        Ok(Self {
-            model,
-            params,
-            noise,
-            x_hat: x_hat0,
-            p: p0,
-            x_hat0,
-            p0,
-            trig: TrigCache::new(),
-            contact_height_var: None,
-            measured: false,
-        })
-    }
-
-    /// The settings (validated when the filter was built).
-    pub fn params(&self) -> &EkfParams {
-        &self.params
-    }
-
-    /// The measurement variances in use.
-    pub fn noise(&self) -> MeasurementNoise {
-        self.noise
-    }
-
-    /// The covariance `P` of the current estimate.
-    pub fn covariance(&self) -> &Matrix6 {
-        &self.p
-    }
-
-    /// Prediction of the estimate and its covariance over `h` under the held `torque`.
-    fn predict(&mut self, torque: &Vector2<f64>, h: f64) -> Result<(), ObserverFault> {
-        if h == 0.0 {
-            return Ok(());
-        }
-        let tau = generalised(torque);
-        let x = self.x_hat;
-        let (x_next, f) = rk4_with_jacobian(&self.model, &mut self.trig, &x, &tau, h)
-            .ok_or_else(|| fault("inertia matrix not positive definite at the estimate", &x))?;
-        let q = process_noise(
-            &self.model,
-            &mut self.trig,
-            self.params.force_noise_density,
-            &x,
-            h,
-        )
-        .ok_or_else(|| fault("inertia matrix not positive definite at the estimate", &x))?;
-        let mut p = f * self.p * f.transpose() + q;
-        symmetrise(&mut p);
-        self.x_hat = x_next;
-        self.p = p;
-        Ok(())
-    }
-
-    /// Non-finite estimate or covariance, or a variance that is not positive: a fault.
-    fn check(&self) -> Result<(), ObserverFault> {
-        check_filter(&self.x_hat, &self.p, 6, &self.x_hat)
     }
 }
 
@@ -572,30 +687,8 @@ pub(crate) fn fault<const K: usize>(what: &str, x: &SVector<f64, K>) -> Observer
     }
 }
 
-impl EkfObserver {
-    /// Uses the impact geometry at each contact: the swing foot's height is zero to within
-    /// the contact's own uncertainty, `σ² = tol²/3 + (v h)²/3` with `tol` the ground tolerance
-    /// (the foot touches anywhere in `[0, tol]`) and `v h` how far a foot landing at `v = 1`
-    /// m/s moves in one sample period `h = 1 / sample_rate` (the contact is sensed up to one
-    /// sample late).
-    pub fn with_contact_geometry(mut self, ground_tolerance: f64, sample_rate: f64) -> Self {
-        self.contact_height_var = Some(contact_height_variance(ground_tolerance, sample_rate));
-        self
-    }
-
-    /// The pseudo-measurement `0 = z_foot(q̂)` (Joseph form, scalar innovation), its Jacobian
-    /// by dual numbers through the kinematics.
-    fn correct_contact(&mut self, r: f64) -> Result<(), ObserverFault> {
-        let (z, g) = foot_height_gradient(&self.model, &self.x_hat);
-        let mut h = SVector::<f64, 6>::zeros();
-        h.fixed_rows_mut::<3>(3).copy_from(&g);
-        contact_update(&mut self.x_hat, &mut self.p, &h, z, r)
-            .map_err(|()| fault(CONTACT_VARIANCE_FAULT, &self.x_hat))
-    }
-}
-
 /// The variance of the swing foot's height at a sensed contact (m²):
-/// [`EkfObserver::with_contact_geometry`].
+/// [`Ekf::with_contact_geometry`].
 pub(crate) fn contact_height_variance(ground_tolerance: f64, sample_rate: f64) -> f64 {
     let timing = 1.0 / sample_rate;
     (ground_tolerance.powi(2) + timing.powi(2)) / 3.0 + 1e-12
@@ -627,7 +720,9 @@ pub(crate) fn contact_update<const N: usize>(
     Ok(())
 }
 
-impl StateObserver for EkfObserver {
+impl<R: EkfModel<N, U, S>, const N: usize, const U: usize, const S: usize> StateObserver<R>
+    for Ekf<R, N, U, S>
+{
     fn name(&self) -> &'static str {
         if self.contact_height_var.is_some() {
             NAME_GEOMETRY
@@ -640,27 +735,32 @@ impl StateObserver for EkfObserver {
         self.params.velocities
     }
 
-    fn estimate(&self) -> StateVector {
+    fn estimate(&self) -> SVector<f64, S> {
         self.x_hat
     }
 
-    fn initial_estimate(&self) -> StateVector {
+    fn initial_estimate(&self) -> SVector<f64, S> {
         self.x_hat0
     }
 
     fn update(
         &mut self,
-        m: &Measurement,
-        torque: &Vector2<f64>,
+        m: &Measurement<SVector<f64, U>>,
+        torque: &SVector<f64, U>,
         dt: f64,
     ) -> Result<(), ObserverFault> {
         self.predict(torque, dt)?;
         self.measured = true;
-        encoder_update(&mut self.x_hat, &mut self.p, m, &self.noise)?;
+        self.robot
+            .encoder_update(&mut self.x_hat, &mut self.p, m, &self.noise)?;
         self.check()
     }
 
-    fn impact(&mut self, torque: &Vector2<f64>, dt: f64) -> Result<StateVector, ObserverFault> {
+    fn impact(
+        &mut self,
+        torque: &SVector<f64, U>,
+        dt: f64,
+    ) -> Result<SVector<f64, S>, ObserverFault> {
         self.predict(torque, dt)?;
         if let Some(r) = self.contact_height_var
             && self.measured
@@ -668,11 +768,14 @@ impl StateObserver for EkfObserver {
             self.correct_contact(r)?;
         }
         let x_minus = self.x_hat;
-        let (x_plus, jd) = impact_with_jacobian(&self.model, &x_minus)
+        let (x_plus, jd) = self
+            .robot
+            .impact_with_jacobian(&x_minus)
             .ok_or_else(|| fault("impact map singular at the estimate", &x_minus))?;
         let mut p = jd * self.p * jd.transpose();
         widen_for_late_contact(
             &mut p,
+            N,
             self.noise.contact_delay,
             self.params.impact_velocity_std.powi(2),
         );
@@ -693,10 +796,10 @@ impl StateObserver for EkfObserver {
         }
     }
 
-    fn reset(&mut self, x_hat0: &StateVector) {
+    fn reset(&mut self, x_hat0: &SVector<f64, S>) {
         self.x_hat = *x_hat0;
         self.p = self.p0;
-        self.trig = TrigCache::new();
+        self.cache = R::EkfCache::default();
         self.measured = false;
     }
 }
@@ -704,53 +807,18 @@ impl StateObserver for EkfObserver {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use num_dual::{Derivative, DualSVec64};
+    use crate::robots::three_link::{BipedModel, Gait};
+    use nalgebra::Vector2;
 
     fn observer() -> EkfObserver {
         let x0 = crate::State::from_paper([-1.5, 1.5, 0.0, -2.8798, -2.3562, -0.5236]).to_vector();
         EkfObserver::new(
-            BipedModel::paper(),
+            ThreeLinkBiped::new(BipedModel::paper(), Gait::default()),
             EkfParams::default(),
             MeasurementNoise::from_sensor(&SensorConfig::default(), 50.0, 1e-4),
             x0,
         )
         .unwrap()
-    }
-
-    #[test]
-    fn the_rk4_jacobian_is_the_dual_number_jacobian_of_the_step() {
-        let mut o = observer();
-        let model = BipedModel::paper();
-        let x = crate::State::from_paper([-1.2, 0.9, 0.3, -2.9, -2.5, -0.45]).to_vector();
-        let tau = Vector3::new(12.0, -7.0, 0.0);
-        let h = 1e-3;
-        let (xn, f) = rk4_with_jacobian(&o.model, &mut o.trig, &x, &tau, h).unwrap();
-        type D = DualSVec64<6>;
-        let xd: SVector<D, 6> = SVector::from_fn(|i, _| D::from_re(x[i]).derivative(i));
-        let td = tau.map(D::from_re);
-        let fl = |x: &SVector<D, 6>| model.flow(x, &td);
-        let hd = D::from_re(h);
-        let half = D::from_re(h / 2.0);
-        let k1 = fl(&xd);
-        let k2 = fl(&(xd + k1 * half));
-        let k3 = fl(&(xd + k2 * half));
-        let k4 = fl(&(xd + k3 * hd));
-        let two = D::from_re(2.0);
-        let step = xd + (k1 + k2 * two + k3 * two + k4) * (hd / D::from_re(6.0));
-        for i in 0..6 {
-            assert!((step[i].re - xn[i]).abs() < 1e-13, "x[{i}]");
-            let Derivative(Some(g)) = &step[i].eps else {
-                panic!("no derivative")
-            };
-            for j in 0..6 {
-                assert!(
-                    (g[j] - f[(i, j)]).abs() < 1e-11 * (1.0 + g[j].abs()),
-                    "F[{i}][{j}]: {} vs {}",
-                    f[(i, j)],
-                    g[j]
-                );
-            }
-        }
     }
 
     #[test]

@@ -37,11 +37,13 @@
 
 use super::ekf::{
     CONTACT_VARIANCE_FAULT, EkfParams, MeasurementNoise, check_filter, contact_height_variance,
-    contact_update, encoder_update, fault, foot_height_gradient, impact_with_jacobian,
-    process_noise, rk4_with_jacobian, symmetrise, widen_for_late_contact,
+    contact_update, fault, symmetrise, widen_for_late_contact,
 };
 use super::{GainError, Measurement, ObserverDiagnostics, ObserverFault, StateObserver};
 use crate::control::generalised;
+use crate::robots::three_link::ekf::{
+    encoder_update, foot_height_gradient, impact_with_jacobian, process_noise, rk4_with_jacobian,
+};
 use crate::robots::three_link::trig::TrigCache;
 use crate::robots::three_link::{BipedModel, StateVector};
 use nalgebra::{SMatrix, SVector, Vector2, Vector3};
@@ -121,7 +123,7 @@ pub struct EkfBiasObserver {
 impl EkfBiasObserver {
     /// A new filter from the estimate `x_hat0` (just before an impact) with `w = 0`;
     /// `contact = (ground_tolerance, sample_rate)` sets the contact pseudo-measurement's
-    /// variance as [`super::EkfObserver::with_contact_geometry`] does.
+    /// variance as [`super::Ekf::with_contact_geometry`] does.
     pub fn new(
         model: BipedModel,
         params: EkfParams,
@@ -134,7 +136,7 @@ impl EkfBiasObserver {
         bias.validate()?;
         let mut p0 = Matrix9::zeros();
         p0.fixed_view_mut::<6, 6>(0, 0)
-            .copy_from(&params.initial_covariance());
+            .copy_from(&params.initial_covariance::<6>());
         for i in 6..9 {
             p0[(i, i)] = bias.initial_force_std.powi(2);
         }
@@ -293,6 +295,7 @@ impl StateObserver for EkfBiasObserver {
         let mut p = j * self.p * j.transpose();
         widen_for_late_contact(
             &mut p,
+            3,
             self.noise.contact_delay,
             self.params.impact_velocity_std.powi(2),
         );

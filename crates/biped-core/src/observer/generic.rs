@@ -1,11 +1,11 @@
 //! What an estimator of any robot shares, written once over the swing model
 //! ([`SwingDynamics`]) and the robot seam ([`Robot`]): the flow over any scalar, one RK4 step
-//! of it and its exact Jacobian by dual numbers, the process noise of an unmodelled
-//! generalised force, the Jacobian of any map by dual numbers, and the prediction and impact of
-//! an estimate. RABBIT's estimators ([`super::rabbit`]) are built from these; the three-link
-//! robot's keep their closed-form fast paths (`observer::ekf`, `observer::common`), which the
-//! unit test below compares with these general forms (and `tests/rabbit_observers.rs` the
-//! flow).
+//! of it and its exact Jacobian by dual numbers, the Jacobian of any map by dual numbers, and
+//! the prediction and impact of an estimate. RABBIT's estimators ([`super::rabbit`]) and the
+//! EKF's default methods ([`super::ekf::general`]) are built from these; the three-link
+//! robot's estimators keep their closed-form fast paths (`robots/three_link/ekf.rs`,
+//! `observer::common`), which `tests/ekf.rs` compares with these general forms (and
+//! `tests/rabbit_observers.rs` the flow).
 //!
 //! A state is `x = [q̇; q]` of size `S = 2N` (`N` the configuration size). Stable Rust cannot
 //! write `2N` as a const expression, so `S` is a const parameter of its own and each function
@@ -118,39 +118,6 @@ where
     dual_jacobian(x, |xd| swing_flow::<R, _, N, U, S>(r, xd, torque))
 }
 
-/// The process noise over `h` of a white unmodelled generalised force of spectral density
-/// `sigma_tau²` on each of the `N` equations of motion, at the configuration `q`:
-/// `W = σ_τ² D⁻²`, `Q = [h W, h²/2 W; h²/2 W, h³/3 W]` in the ordering `[q̇; q]` (Van Loan to
-/// first order in `h J`, as the three-link EKF's, `observer::ekf`). `None` if `D` is not
-/// positive definite.
-pub fn process_noise<R, const N: usize, const U: usize, const S: usize>(
-    r: &R,
-    q: &SVector<f64, N>,
-    sigma_tau: f64,
-    h: f64,
-) -> Option<SMatrix<f64, S, S>>
-where
-    R: SwingDynamics<N, U>,
-{
-    debug_assert_eq!(S, 2 * N, "a state is [q̇; q]");
-    let dinv = r.mass_matrix(q).cholesky()?.inverse();
-    let w = dinv * dinv * sigma_tau.powi(2);
-    let mut out = SMatrix::<f64, S, S>::zeros();
-    for (a, b, c) in [
-        (0, 0, h),
-        (0, N, h * h / 2.0),
-        (N, 0, h * h / 2.0),
-        (N, N, h * h * h / 3.0),
-    ] {
-        for i in 0..N {
-            for j in 0..N {
-                out[(a + i, b + j)] = w[(i, j)] * c;
-            }
-        }
-    }
-    Some(out)
-}
-
 /// One RK4 step of the robot's own flow (no friction: the estimators' nominal model) under the
 /// held `torque`, at `f64`: the prediction of an estimator that needs no Jacobian.
 pub fn predict<R: Robot>(robot: &R, x: &R::State, torque: &R::Torque, dt: f64) -> R::State {
@@ -185,55 +152,5 @@ pub fn impact_estimate<R: Robot>(
 pub(crate) fn fault_at<S: OdeState>(what: &str, x: &S) -> ObserverFault {
     ObserverFault {
         cause: format!("{what} (x̂ = {:?})", x.as_slice()),
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::control::generalised;
-    use crate::robots::three_link::trig::TrigCache;
-    use crate::robots::three_link::{BipedModel, Gait, StateVector, ThreeLinkBiped};
-    use nalgebra::Vector2;
-
-    /// The general pieces on the three-link robot against its EKF's closed-form fast paths
-    /// (`observer::ekf`): the same RK4 step, the same exact Jacobian, the same process noise.
-    #[test]
-    fn the_general_pieces_equal_the_three_link_fast_paths() {
-        let model = BipedModel::paper();
-        let robot = ThreeLinkBiped::new(model.clone(), Gait::default());
-        let torque = Vector2::new(12.0, -7.0);
-        let h = 1e-3;
-        for x in [
-            [-1.2, 0.9, 0.3, -2.9, -2.5, -0.45],
-            [-1.4, 1.3, 0.1, -2.7, -2.4, -0.45],
-            [0.5, -2.0, -0.8, -3.3, -2.2, -0.6],
-        ] {
-            let x = StateVector::from_column_slice(&x);
-            let (xg, fg) = rk4_with_jacobian::<_, 3, 2, 6>(&robot, &x, &torque, h).unwrap();
-            let mut trig = TrigCache::new();
-            let (xf, ff) = crate::observer::ekf::rk4_with_jacobian(
-                &model,
-                &mut trig,
-                &x,
-                &generalised(&torque),
-                h,
-            )
-            .unwrap();
-            assert!((xg - xf).amax() < 1e-12, "step: {}", (xg - xf).amax());
-            assert!(
-                (fg - ff).amax() < 1e-9 * (1.0 + ff.amax()),
-                "jacobian: {}",
-                (fg - ff).amax()
-            );
-            let q = nalgebra::Vector3::new(x[3], x[4], x[5]);
-            let qg = process_noise::<_, 3, 2, 6>(&robot, &q, 0.3, h).unwrap();
-            let qf = crate::observer::ekf::process_noise(&model, &mut trig, 0.3, &x, h).unwrap();
-            assert!(
-                (qg - qf).amax() < 1e-10 * qf.amax(),
-                "Q: {}",
-                (qg - qf).amax()
-            );
-        }
     }
 }

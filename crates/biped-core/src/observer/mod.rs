@@ -124,7 +124,7 @@ pub mod step_by_step;
 pub mod twisting;
 
 pub use common::{Discretization, GainError};
-pub use ekf::{EkfObserver, EkfParams};
+pub use ekf::{Ekf, EkfModel, EkfObserver, EkfParams};
 pub use ekf_bias::{EkfBiasObserver, EkfBiasParams};
 pub use high_gain::{HighGainObserver, HighGainParams, HighGainSingularity};
 pub use observability::ObservabilityMap;

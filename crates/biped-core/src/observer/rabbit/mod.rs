@@ -5,20 +5,17 @@
 //!   the optimised gait;
 //! * [`smo`]: the paper's first observer (twisting, eqs. 16-27) on RABBIT;
 //! * [`high_gain`]: the high-gain observer from the angles only, on the same map;
-//! * [`ekf`]: the extended Kalman filter on RABBIT's hybrid model (exact Jacobians of the RK4
-//!   step and of the impact map by dual numbers), joint angles as measurements, and its
-//!   variant with the double-support geometry as a pseudo-measurement at each contact;
 //! * [`geometry`]: `ψ` from the joint angles when both feet are on flat ground (the relation
 //!   `ekf-geometry` uses at each contact, in closed form);
-
+//! * [`benchmark`]: the sensor benchmark on RABBIT.
 //!
-//! What is shared with the three-link robot's estimators is reused, not copied: the general
-//! model pieces of [`super::generic`], the Joseph update and the contact update of
-//! [`super::ekf`], the sensor's noise model ([`super::ekf::MeasurementNoise`]), the twisting
-//! gain and the implicit sign of [`super::common`].
+//! RABBIT's EKF is the one filter of every robot, [`super::ekf::Ekf`] on RABBIT
+//! ([`crate::robots::rabbit::estimators::RabbitEkf`]). What is shared with the three-link
+//! robot's estimators is reused, not copied: the general model pieces of [`super::generic`],
+//! the sensor's noise model ([`super::ekf::MeasurementNoise`]), the twisting gain and the
+//! implicit sign of [`super::common`].
 
 pub mod benchmark;
-pub mod ekf;
 pub mod geometry;
 pub mod high_gain;
 pub mod observability;

@@ -1,15 +1,37 @@
 //! RABBIT's estimators: its scenario's `[observer]` table ([`RabbitObserverSettings`]) and its
 //! list ([`RABBIT_OBSERVERS`]): what `--observer NAME` resolves to on `--scenario rabbit`. An
-//! estimator that generalises a three-link one has its registry name.
+//! estimator that generalises a three-link one has its registry name. RABBIT's EKF is the
+//! general filter ([`RabbitEkf`]); what it needs of RABBIT is its impact map and its swing
+//! foot over any scalar ([`EkfModel`]).
 
-use super::Rabbit;
+use super::{Rabbit, RabbitState};
+use crate::Scalar;
 use crate::observer::GainError;
-use crate::observer::ekf::EkfParams;
-use crate::observer::rabbit::ekf::RabbitEkf;
+use crate::observer::ekf::{Ekf, EkfModel, EkfParams};
 use crate::observer::rabbit::high_gain::{RabbitHighGain, RabbitHighGainParams};
 use crate::observer::rabbit::smo::{RabbitSmo, RabbitSmoParams};
 use crate::observer::registry::{EstimatorEntry, EstimatorSettings, Measures};
 use serde::{Deserialize, Serialize};
+
+/// RABBIT's EKF: the filter of every robot on its ten states, every piece the general default
+/// (dual numbers through the RK4 step and the impact map, `D⁻¹` by Cholesky, the angles and
+/// the rates as two sequential updates).
+pub type RabbitEkf = Ekf<Rabbit, 5, 4, 10>;
+
+/// RABBIT's model over any scalar, for the EKF's exact Jacobians; the rest of the filter is
+/// the general default.
+impl EkfModel<5, 4, 10> for Rabbit {
+    type EkfCache = ();
+
+    fn impact_map<T: Scalar>(&self, x_minus: &RabbitState<T>) -> Option<RabbitState<T>> {
+        self.model().impact(x_minus).map(|r| r.x_plus)
+    }
+
+    /// From the kinematics (no list of the centres of mass: nothing allocated per contact).
+    fn swing_foot_height<T: Scalar>(&self, q: &nalgebra::SVector<T, 5>) -> T {
+        self.model().kinematics(q).swing_foot[1]
+    }
+}
 
 /// The settings of RABBIT's estimators, one table each (a RABBIT scenario's `[observer]`
 /// section: `[observer.smo]`, `[observer.high_gain]`, `[observer.ekf]`). Any key may be

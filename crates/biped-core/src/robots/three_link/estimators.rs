@@ -141,7 +141,7 @@ pub static EKF: EstimatorEntry<ThreeLinkBiped, ObserverSettings> = EstimatorEntr
     section: "observer.ekf",
     build: |cx, x0| {
         Ok(Box::new(EkfObserver::new(
-            cx.model.model().clone(),
+            cx.model.clone(),
             cx.settings.ekf,
             cx.noise(),
             *x0,
@@ -152,7 +152,7 @@ pub static EKF: EstimatorEntry<ThreeLinkBiped, ObserverSettings> = EstimatorEntr
 /// The EKF with the impact geometry as a pseudo-measurement (issue 13, item 4a): at each sensed
 /// contact, before its impact map, "both feet are on the ground" is a measurement of the state,
 /// `0 = z_foot(δ1, δ2, ψ)` (the swing foot's height, a function of the angles alone), with the
-/// variance of the foot's height at a sensed contact ([`EkfObserver::with_contact_geometry`]).
+/// variance of the foot's height at a sensed contact ([`crate::observer::Ekf::with_contact_geometry`]).
 /// It needs flat ground and the contact guard: under the paper's angle guard the foot is not
 /// at the ground at the impact unless the legs are exactly mirrored (the scuffing the paper
 /// ignores), and the pseudo-measurement would pull the estimate by that error.
@@ -167,7 +167,7 @@ pub static EKF_GEOMETRY: EstimatorEntry<ThreeLinkBiped, ObserverSettings> = Esti
     section: "observer.ekf",
     build: |cx, x0| {
         Ok(Box::new(
-            EkfObserver::new(cx.model.model().clone(), cx.settings.ekf, cx.noise(), *x0)?
+            EkfObserver::new(cx.model.clone(), cx.settings.ekf, cx.noise(), *x0)?
                 .with_contact_geometry(cx.ground_tolerance, cx.sample_rate),
         ))
     },

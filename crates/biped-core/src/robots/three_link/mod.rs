@@ -8,6 +8,7 @@
 //! The state is ordered as the paper's `x = [q̇ᵀ, qᵀ]ᵀ = [δ̇1, δ̇2, ψ̇, δ1, δ2, ψ]`.
 
 pub(crate) mod dynamics;
+pub mod ekf;
 pub mod estimators;
 pub mod impact;
 mod params;
