@@ -97,10 +97,13 @@ pub struct BasinArgs {
     pub scenario: ScenarioArgs,
     #[command(flatten)]
     pub run: LoopArgs,
-    /// Grid size NPSIxNDPSIxNTHETA over ψ in [0.8, 1.2] ψ_d, ψ̇ in [-0.1, 0.1] rad/s,
-    /// θ̂̇1(T_I⁰) in [-3, -0.5] rad/s.
-    #[arg(long, default_value = "5x5x11")]
-    pub grid: String,
+    /// Grid size, the robot's own axes: the three-link biped NPSIxNDPSIxNTHETA over ψ in
+    /// [0.8, 1.2] ψ_d, ψ̇ in [-0.1, 0.1] rad/s, θ̂̇1(T_I⁰) in [-3, -0.5] rad/s (default 5x5x11);
+    /// RABBIT NPSIxNDPSIxNTHETA over the torso's angle and rate offsets in [-0.1, 0.1] rad and
+    /// [-0.5, 0.5] rad/s and θ̇⁻ in [-3, -0.5] rad/s (default 5x5x11); the compass gait
+    /// NSTANCExNSWING over the post-impact leg rates around the cycle's (default 20x20).
+    #[arg(long)]
+    pub grid: Option<String>,
     /// Steps walked from each point.
     #[arg(long, default_value_t = 25)]
     pub max_steps: usize,

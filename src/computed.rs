@@ -7,10 +7,12 @@ pub mod rabbit;
 
 use crate::paper;
 use anyhow::{Result, anyhow};
-use biped_core::analysis::basin::{self, BasinGrid, BasinPoint};
+use biped_core::analysis::basin::{self, BasinPoint, GridShape};
 use biped_core::analysis::poincare::{self, LambdaMap, ReturnMap};
 use biped_core::analysis::{self, Determinants};
 use biped_core::observer::Discretization;
+use biped_core::prepared::RobotScenario;
+use biped_core::robots::three_link::basin::PaperGrid;
 use biped_core::scenario::{FeedbackKind, Scenario};
 use biped_core::simulate::{Outcome, Recorder, RunSummary, Sample, SimHooks, StepRecord};
 use indicatif::ProgressBar;
@@ -30,7 +32,7 @@ pub struct Settings {
     /// Points of λ on the paper's range of `θ̂̇1(T_I⁰)`, [`paper::LAMBDA_ARGUMENT`] (Fig. 7).
     pub lambda_points: usize,
     /// The basin grid (Fig. 8).
-    pub basin: BasinGrid,
+    pub basin: PaperGrid,
     /// Sample rates of Fig. 16 (Hz).
     pub rates: [f64; 5],
     /// Keep one sample in this many in the recorded walks (10 = 1 ms at 10 kHz).
@@ -41,9 +43,9 @@ impl Settings {
     /// The full or the quick settings.
     pub fn new(quick: bool) -> Self {
         let mut basin = if quick {
-            BasinGrid::paper(2, 2, 4)
+            PaperGrid::paper(2, 2, 4)
         } else {
-            BasinGrid::paper(5, 5, 6)
+            PaperGrid::paper(5, 5, 6)
         };
         basin.max_steps = 20;
         basin.tolerance = 1e-2;
@@ -148,7 +150,7 @@ pub struct RatePoint {
 #[derive(Clone, Debug)]
 pub struct Basin {
     /// Grid.
-    pub grid: BasinGrid,
+    pub grid: PaperGrid,
     /// `θ̇1*` of the cycle.
     pub cycle: f64,
     /// Points in grid order.
@@ -325,8 +327,9 @@ fn rate_study(smo: &Scenario, sbs: &Scenario, rates: &[f64]) -> Result<Vec<RateP
         .collect()
 }
 
-fn compute_basin(sc: &Scenario, grid: &BasinGrid, bar: &ProgressBar) -> Result<Basin> {
-    let (cycle, points) = basin::basin(sc, sc.feedback, grid, 0..grid.len(), &|| bar.inc(1))?;
+fn compute_basin(sc: &Scenario, grid: &PaperGrid, bar: &ProgressBar) -> Result<Basin> {
+    let p = sc.prepare(sc.feedback)?;
+    let (cycle, points) = basin::basin(&p, grid, 0..grid.len(), &|| bar.inc(1))?;
     let (ep, ed) = poincare::scenario_errors(sc);
     let e = sc.initial.estimate;
     Ok(Basin {

@@ -148,6 +148,21 @@ pub fn load_text(text: &str, origin: &str) -> Result<AnyScenario> {
     }
 }
 
+/// A scenario of any robot from its JSON form (the scenario a result's run record keeps), by
+/// its `robot` key; `origin` starts every message.
+pub fn load_json(v: &serde_json::Value, origin: &str) -> Result<AnyScenario> {
+    let bad = |e: serde_json::Error| bad_input(format!("{origin}: {e}"));
+    Ok(match v.get("robot").and_then(|r| r.as_str()) {
+        Some("compass-gait") => {
+            AnyScenario::CompassGait(Box::new(serde_json::from_value(v.clone()).map_err(bad)?))
+        }
+        Some("rabbit") => {
+            AnyScenario::Rabbit(Box::new(serde_json::from_value(v.clone()).map_err(bad)?))
+        }
+        _ => AnyScenario::ThreeLink(Box::new(serde_json::from_value(v.clone()).map_err(bad)?)),
+    })
+}
+
 /// The three-link scenario named by `--scenario` or `--config`, for `command`, which only the
 /// three-link biped has (it needs a controller or an observer).
 pub fn load_three_link(args: &ScenarioArgs, command: &str) -> Result<Scenario> {

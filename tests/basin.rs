@@ -72,3 +72,75 @@ fn shards_merge_to_the_whole_run_and_threads_do_not_change_results() {
     );
     assert!(!tmp.path().join("bad").exists());
 }
+
+/// Every robot's basin shards and merges to the bytes of its whole run (the compass gait's
+/// 2-D grid around its cycle; RABBIT's over the torso's offsets, on an estimator).
+#[test]
+fn every_robots_shards_merge_to_its_whole_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    for (name, args) in [
+        (
+            "compass",
+            vec![
+                "--scenario",
+                "compass-gait",
+                "--grid",
+                "3x4",
+                "--max-steps",
+                "10",
+            ],
+        ),
+        (
+            "rabbit",
+            vec![
+                "--scenario",
+                "rabbit",
+                "--observer",
+                "ekf",
+                "--grid",
+                "1x1x3",
+                "--max-steps",
+                "3",
+            ],
+        ),
+    ] {
+        let run = |out: &Path, extra: &[&str]| {
+            Command::cargo_bin("biped")
+                .unwrap()
+                .arg("basin")
+                .args(&args)
+                .arg("--out")
+                .arg(out)
+                .args(extra)
+                .assert()
+                .success();
+        };
+        let whole = tmp.path().join(format!("{name}-whole"));
+        let s1 = tmp.path().join(format!("{name}-1"));
+        let s2 = tmp.path().join(format!("{name}-2"));
+        let merged = tmp.path().join(format!("{name}-merged"));
+        run(&whole, &[]);
+        run(&s1, &["--shard", "1/2"]);
+        run(&s2, &["--shard", "2/2"]);
+        Command::cargo_bin("biped")
+            .unwrap()
+            .arg("merge")
+            .arg(&s2)
+            .arg(&s1)
+            .arg("--out")
+            .arg(&merged)
+            .assert()
+            .success();
+        for f in ["basin.csv", "basin.json"] {
+            assert_eq!(
+                read(&whole.join(f)),
+                read(&merged.join(f)),
+                "{name} {f}: merge differs"
+            );
+        }
+        let doc: serde_json::Value =
+            serde_json::from_slice(&read(&whole.join("basin.json"))).unwrap();
+        assert_eq!(doc["cycle_found"], true, "{name}: {doc}");
+        assert_eq!(doc["points"], 12 / (if name == "rabbit" { 4 } else { 1 }));
+    }
+}

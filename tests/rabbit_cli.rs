@@ -127,18 +127,17 @@ fn simulate_walks_rabbit_60_steps_and_reports_its_gait() {
 #[test]
 fn rabbit_refuses_an_observer_it_lacks_and_bad_settings_by_name() {
     let dir = tempfile::tempdir().unwrap();
-    // λ and the basin run RABBIT's loop on the true state only (their grids start on the zero
-    // dynamics). `return-map` takes an estimator, as on the three-link robot (issue 22): the
+    // λ runs RABBIT's loop on the true state only (its grid starts on the zero dynamics). The
+    // basin takes an estimator, as on the three-link robot (issue 22; tests/basin.rs), and so
+    // does `return-map`: the
     // estimation error joins the map's coordinates (19 of them with the EKF; about 3 minutes,
     // so not run here: spectral radius 0.620918, the zero dynamics' δ², the error's
     // eigenvalues below 1.1e-4).
-    for cmd in ["poincare", "basin"] {
-        refused(
-            dir.path(),
-            &[cmd, "--scenario", "rabbit", "--observer", "ekf"],
-            &["--observer `ekf`", "on the true state only"],
-        );
-    }
+    refused(
+        dir.path(),
+        &["poincare", "--scenario", "rabbit", "--observer", "ekf"],
+        &["--observer `ekf`", "on the true state only"],
+    );
     // A three-link observer RABBIT has no version of.
     refused(
         dir.path(),
@@ -215,11 +214,6 @@ fn rabbit_refuses_an_observer_it_lacks_and_bad_settings_by_name() {
         dir.path(),
         &["basin", "--scenario", "rabbit", "--grid", "2x2"],
         &["--grid `2x2`", "NPSIxNDPSIxNTHETA"],
-    );
-    refused(
-        dir.path(),
-        &["basin", "--scenario", "rabbit", "--shard", "1/2"],
-        &["--shard", "not sharded"],
     );
     // The built-in scenario's file with one value changed.
     let file = std::fs::read_to_string(
@@ -346,8 +340,8 @@ fn return_map_poincare_and_basin_run_on_rabbit() {
         ],
     );
     assert_eq!(b["points"], 3);
-    assert_eq!(b["grid"], serde_json::json!([1, 1, 3]));
-    assert!((f(&b["cycle_thetadot_minus"]) + 1.4096).abs() < 1e-3);
+    assert_eq!(b["grid"]["dims"], serde_json::json!([1, 1, 3]));
+    assert!((f(&b["cycle_thetadot1"]) + 1.4096).abs() < 1e-3);
     let csv = std::fs::read_to_string(dir.path().join("b/basin.csv")).unwrap();
     let rows: Vec<&str> = csv.lines().skip(1).collect();
     assert_eq!(rows.len(), 3);

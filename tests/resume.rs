@@ -341,3 +341,32 @@ fn every_output_records_the_fingerprint_of_its_run() {
     let plain = json(dir, &["simulate", "--steps", "2"]);
     assert_eq!(with_observer["fingerprint"], plain["fingerprint"]);
 }
+
+/// The same machinery for every robot: RABBIT's basin (with an estimator, as the three-link
+/// sweeps above) killed after three points and resumed gives the bytes of the whole run.
+#[test]
+fn an_interrupted_rabbit_basin_resumes_byte_identical() {
+    const RABBIT: [&str; 10] = [
+        "basin",
+        "--scenario",
+        "rabbit",
+        "--observer",
+        "smo",
+        "--grid",
+        "1x1x6",
+        "--max-steps",
+        "3",
+        "--out",
+    ];
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let whole = dir.join("whole");
+    run_ok(dir, &RABBIT, &whole, "2");
+    let cut = dir.join("cut");
+    let kept = interrupt(dir, &RABBIT, &cut, "basin.partial.jsonl", "KILL");
+    assert!((3..6).contains(&kept), "{kept} rows kept");
+    run_ok(dir, &with(&RABBIT, &["--resume"]), &cut, "1");
+    for f in ["basin.csv", "basin.json"] {
+        assert_eq!(read(&whole.join(f)), read(&cut.join(f)), "{f} differs");
+    }
+}

@@ -7,9 +7,9 @@ use crate::scenario::Scenario;
 use crate::user::{PyObserver, Raised};
 use biped::cli::{Command, Progress};
 use biped::config::{self, AnyScenario};
-use biped_core::analysis::basin::{self as core_basin, BasinGrid, WalkedPoint};
+use biped_core::analysis::basin::{self as core_basin, BasinScenario, GridShape};
 use biped_core::prepared::RobotScenario;
-use biped_core::simulate::{Feedback, StartAt};
+use biped_core::simulate::Feedback;
 use pyo3::IntoPyObjectExt;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -255,30 +255,32 @@ fn progress_of(progress: Option<&Bound<'_, PyAny>>, raised: &Raised) -> Option<P
 /// The basin of attraction over initial estimation errors (Fig. 8), walked in parallel (one
 /// loop per worker thread, as the CLI), as `biped basin --json`, with the points (`basin`:
 /// `index`, `psi_rad`, `dpsi_rad_per_s`, `thetadot1_rad_per_s`, `converged`, `steps`,
-/// `outcome`, as basin.csv). `grid` is `"NPSIxNDPSIxNTHETA"` (ψ in [0.8, 1.2] ψ_d, ψ̇ in
-/// [-0.1, 0.1] rad/s, θ̂̇1 in [-3, -0.5] rad/s; the compass gait's is 2-D); `progress(done,
+/// `outcome`, as basin.csv; RABBIT's and the compass gait's name their own axes). `grid` is
+/// the robot's (`biped basin --help`; the three-link biped's `"NPSIxNDPSIxNTHETA"`, ψ in
+/// [0.8, 1.2] ψ_d, ψ̇ in [-0.1, 0.1] rad/s, θ̂̇1 in [-3, -0.5] rad/s, default 5x5x11; the
+/// compass gait's is 2-D, default 20x20); `progress(done,
 /// total)` is called as points complete. A Python observer is given as a class (or factory):
 /// every worker makes its own.
 #[pyfunction]
-#[pyo3(signature = (scenario, observer=None, grid="5x5x11", max_steps=25, progress=None, **options))]
+#[pyo3(signature = (scenario, observer=None, grid=None, max_steps=25, progress=None, **options))]
 #[allow(clippy::too_many_arguments)]
 pub fn basin(
     py: Python<'_>,
     scenario: PyRef<'_, Scenario>,
     observer: Option<&Bound<'_, PyAny>>,
-    grid: &str,
+    grid: Option<&str>,
     max_steps: i64,
     progress: Option<&Bound<'_, PyAny>>,
     options: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<Py<PyAny>> {
     let dir = temp_dir()?;
-    let mut argv = vec![
-        "basin".to_string(),
-        format!("--grid={grid}"),
+    let mut argv = vec!["basin".to_string()];
+    argv.extend(grid.map(|g| format!("--grid={g}")));
+    argv.extend([
         format!("--max-steps={max_steps}"),
         format!("--out={}", dir.0.display()),
         "--json".to_string(),
-    ];
+    ]);
     argv.extend(crate::flags(options)?);
     let user = UserObserver::from_arg(observer, &mut argv)?;
     let Command::Basin(mut a) = crate::parse_cli(&argv)? else {
@@ -331,7 +333,13 @@ fn user_basin(
         let mut run = a.run.clone();
         crate::run::observer_flags(true, &sc, &mut run)?;
         let kind = config::apply(&mut sc, &run)?;
-        let n = biped::commands::parse_grid(&a.grid, &["NPSI", "NDPSI", "NTHETA"], "10x10x10")?;
+        let n = biped::commands::parse_grid(
+            a.grid
+                .as_deref()
+                .unwrap_or(biped_core::scenario::Scenario::DEFAULT_GRID),
+            biped_core::scenario::Scenario::GRID_AXES,
+            biped_core::scenario::Scenario::DEFAULT_GRID,
+        )?;
         if a.shard.is_some() {
             return Err(biped::bad_input(
                 "--shard: a sweep with a Python observer runs in one process",
@@ -343,18 +351,9 @@ fn user_basin(
                 a.max_steps
             )));
         }
-        let mut grid = BasinGrid::paper(n[0], n[1], n[2]);
-        grid.max_steps = a.max_steps;
-        let p = sc
-            .prepare(kind)
-            .map_err(|e| biped::bad_input(format!("scenario `{}`: {e}", sc.name)))?;
-        if p.controller().zero_dynamics_point(-1.0).is_none() {
-            return Err(biped::bad_input(format!(
-                "scenario `{}`: the controller `{}` defines no zero dynamics (the basin starts on them, eq. 30)",
-                sc.name,
-                p.controller().name()
-            )));
-        }
+        let bad = |e| biped::bad_input(format!("scenario `{}`: {e}", sc.name));
+        let p = sc.prepare(kind).map_err(bad)?;
+        let grid = sc.basin_grid(&n, a.max_steps).map_err(bad)?;
         Ok((p, grid))
     })
     .map_err(crate::to_py_err)?;
@@ -384,58 +383,30 @@ fn user_basin(
                     lp
                 };
                 let indices: Vec<usize> = (0..grid.len()).collect();
-                let start = |i: usize| {
-                    let (psi, dpsi, theta) = grid.point(sc.gait.psi_d, i);
-                    // The controller's zero dynamics (eq. 30), checked to exist above.
-                    let est = prepared
-                        .controller()
-                        .zero_dynamics_point(theta)
-                        .unwrap_or_else(biped_core::robots::three_link::StateVector::zeros);
-                    let err = biped_core::analysis::poincare::orientation_error((
-                        psi - sc.gait.psi_d,
-                        dpsi,
-                    ));
-                    (est + err, est)
-                };
+                // The CLI's starting points (the controller's zero dynamics, eq. 30) and cycle.
                 let (cycle, walked) = rayon::join(
-                    || core_basin::cycle_thetadot1(&sc),
+                    || sc.basin_cycle(),
                     || {
-                        core_basin::walk_indices(
-                            &make,
-                            StartAt::BeforeImpact,
-                            start,
-                            &indices,
-                            grid.max_steps,
-                            &|_, _, _| {
-                                if let Some(p) = &progress {
-                                    let n = count
-                                        .fetch_add(1, std::sync::atomic::Ordering::Relaxed)
-                                        + 1;
-                                    (p.0)(n, total);
-                                }
-                            },
-                        )
+                        core_basin::walk_grid_with(&prepared, &make, &grid, &indices, &|_| {
+                            if let Some(p) = &progress {
+                                let n =
+                                    count.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                                (p.0)(n, total);
+                            }
+                        })
                     },
                 );
-                Ok((cycle?.unwrap_or(f64::NAN), walked))
+                let bad = |e| biped::bad_input(format!("scenario `{}`: {e}", sc.name));
+                Ok((
+                    cycle.map_err(bad)?.unwrap_or(f64::NAN),
+                    walked.map_err(bad)?,
+                ))
             })
         })
         .map_err(crate::to_py_err)?;
     let pts: Vec<core_basin::BasinPoint> = walked
         .iter()
-        .enumerate()
-        .map(|(i, (o, rates))| {
-            core_basin::judge(
-                &grid,
-                sc.gait.psi_d,
-                cycle,
-                &WalkedPoint {
-                    index: i,
-                    outcome: o.name().to_string(),
-                    rates: rates.clone(),
-                },
-            )
-        })
+        .map(|w| core_basin::judge(&sc, &grid, cycle, w))
         .collect();
     let converged = pts.iter().filter(|p| p.converged).count();
     let doc = serde_json::json!({
@@ -450,13 +421,25 @@ fn user_basin(
         "fingerprint": null,
     });
     let r = json_to_py(py, &doc)?;
-    let cols = crate::convert::records_to_columns(
-        py,
-        &pts.iter()
-            .map(serde_json::to_value)
-            .collect::<Result<Vec<_>, _>>()
-            .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?,
-    )?;
+    // The columns of basin.csv, as the CLI's sweep gives them.
+    let records: Vec<serde_json::Value> = pts
+        .iter()
+        .map(|p| {
+            let mut r = serde_json::Map::new();
+            r.insert("index".into(), p.index.into());
+            for (name, v) in biped_core::scenario::Scenario::CSV_AXES
+                .iter()
+                .zip(&p.coordinates)
+            {
+                r.insert((*name).into(), (*v).into());
+            }
+            r.insert("converged".into(), p.converged.into());
+            r.insert("steps".into(), p.steps.into());
+            r.insert("outcome".into(), p.outcome.clone().into());
+            serde_json::Value::Object(r)
+        })
+        .collect();
+    let cols = crate::convert::records_to_columns(py, &records)?;
     r.bind(py).cast::<PyDict>()?.set_item("basin", cols)?;
     Ok(r)
 }

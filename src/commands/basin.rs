@@ -1,14 +1,16 @@
-//! `biped basin` and `biped merge`: the basin of attraction (Fig. 8), shardable across a
-//! cluster's job array and merged back byte for byte.
+//! `biped basin` and `biped merge`: the basin of attraction (Fig. 8 for the three-link biped),
+//! for every robot through [`biped_core::analysis::basin::BasinScenario`], shardable across a
+//! cluster's job array, checkpointed, resumed and merged back byte for byte.
 
 use crate::checkpoint::{Checkpoint, Header};
 use crate::cli::{BasinArgs, MergeArgs};
 use crate::config;
 use crate::fingerprint::{Provenance, RunRecord};
 use crate::output::{check_csv_header, fmt_num, upgrade_csv_header, write_atomic, write_json};
+use crate::robots::{CliRobot, Visitor};
 use anyhow::{Context, Result, bail};
-use biped_core::analysis::basin::{self, BasinGrid, BasinPoint, WalkedPoint};
-use biped_core::scenario::{FeedbackKind, Scenario};
+use biped_core::analysis::basin::{self, BasinPoint, BasinScenario, GridShape, WalkedPoint};
+use biped_core::prepared::Prepared;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -18,19 +20,19 @@ pub const CHECKPOINT: &str = "basin.partial.jsonl";
 
 /// basin.json: the grid, the shard and the counts.
 #[derive(Serialize, Deserialize, PartialEq, Debug)]
-pub struct BasinSummary {
+pub struct BasinSummary<G> {
     /// Scenario name.
     pub scenario: String,
-    /// Observer.
+    /// The feedback path (an estimator's name, `true-state`, the passive robot's "none").
     pub observer: String,
-    /// The grid.
-    pub grid: BasinGrid,
+    /// The grid (the robot's own axes and ranges).
+    pub grid: G,
     /// `[k, n]`.
     pub shard: [usize; 2],
     /// Indices covered `[start, end)`.
     pub range: [usize; 2],
-    /// `θ̇1*` of the stable cycle (rad/s); `null` if the true-state walk from the scenario's
-    /// initial state settles on no period-one cycle (then no point converges).
+    /// The stance leg's rate before impact on the stable cycle (rad/s); `null` if the
+    /// true-state walk settles on no period-one cycle (then no point converges).
     pub cycle_thetadot1: Option<f64>,
     /// Whether that cycle was found.
     #[serde(default)]
@@ -47,11 +49,6 @@ pub struct BasinSummary {
     pub run: RunRecord,
 }
 
-fn parse_grid(s: &str) -> Result<(usize, usize, usize)> {
-    let n = super::parse_grid(s, &["NPSI", "NDPSI", "NTHETA"], "10x10x10")?;
-    Ok((n[0], n[1], n[2]))
-}
-
 pub(crate) fn parse_shard(s: &str) -> Result<(usize, usize)> {
     let err = || crate::bad_input(format!("--shard `{s}`: expected K/N with 1 <= K <= N"));
     let (k, n) = s.split_once('/').ok_or_else(err)?;
@@ -62,70 +59,80 @@ pub(crate) fn parse_shard(s: &str) -> Result<(usize, usize)> {
     Ok((k, n))
 }
 
-/// Header of basin.csv, each quantity with its unit (docs/conventions.md, "CSV columns").
-const HEADER: &str = "index,psi_rad,dpsi_rad_per_s,thetadot1_rad_per_s,converged,steps,outcome\n";
-
-/// The header of the same columns before they named their units: `merge` and `--resume`
-/// still read it (the fingerprints say whether the points are of the same sweep).
+/// The three-link biped's `basin.csv` header before its columns named their units: `merge`
+/// and `--resume` still read it (the fingerprints say whether the points are of the same
+/// sweep).
 const LEGACY_HEADER: &str = "index,psi,dpsi,thetadot1,converged,steps,outcome";
 
-fn csv_bytes(points: &[BasinPoint]) -> Vec<u8> {
-    let mut s = String::from(HEADER);
+/// basin.csv's header for robot `S`, each quantity with its unit (docs/conventions.md, "CSV
+/// columns").
+fn header<S: BasinScenario>() -> String {
+    format!("index,{},converged,steps,outcome", S::CSV_AXES.join(","))
+}
+
+fn csv_bytes<S: BasinScenario>(points: &[BasinPoint]) -> Vec<u8> {
+    let mut s = header::<S>();
+    s.push('\n');
     for p in points {
-        s.push_str(&format!(
-            "{},{},{},{},{},{},{}\n",
-            p.index,
-            fmt_num(p.psi),
-            fmt_num(p.dpsi),
-            fmt_num(p.thetadot1),
-            p.converged as u8,
+        let mut row = vec![p.index.to_string()];
+        row.extend(p.coordinates.iter().map(|&v| fmt_num(v)));
+        row.extend([
+            (p.converged as u8).to_string(),
             p.steps.map(|v| v.to_string()).unwrap_or_default(),
-            p.outcome
-        ));
+            p.outcome.clone(),
+        ]);
+        s.push_str(&row.join(","));
+        s.push('\n');
     }
     s.into_bytes()
 }
 
-fn parse_csv(path: &Path) -> Result<Vec<BasinPoint>> {
+fn parse_csv<S: BasinScenario>(path: &Path) -> Result<Vec<BasinPoint>> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    check_csv_header(path, &text, HEADER.trim_end(), LEGACY_HEADER)?;
+    let current = header::<S>();
+    let legacy = if S::CSV_AXES == biped_core::scenario::Scenario::CSV_AXES {
+        LEGACY_HEADER
+    } else {
+        &current
+    };
+    check_csv_header(path, &text, &current, legacy)?;
+    let axes = S::CSV_AXES.len();
     text.lines()
         .skip(1)
         .map(|l| {
             let f: Vec<&str> = l.split(',').collect();
             let bad = || crate::bad_input(format!("{}: malformed row `{l}`", path.display()));
-            if f.len() != 7 {
+            if f.len() != axes + 4 {
                 return Err(bad());
             }
+            let number = |s: &str| s.parse::<f64>().map_err(|_| bad());
             Ok(BasinPoint {
                 index: f[0].parse().map_err(|_| bad())?,
-                psi: f[1].parse().map_err(|_| bad())?,
-                dpsi: f[2].parse().map_err(|_| bad())?,
-                thetadot1: f[3].parse().map_err(|_| bad())?,
-                converged: f[4] == "1",
-                steps: if f[5].is_empty() {
+                coordinates: f[1..=axes]
+                    .iter()
+                    .map(|s| number(s))
+                    .collect::<Result<_>>()?,
+                converged: f[axes + 1] == "1",
+                steps: if f[axes + 2].is_empty() {
                     None
                 } else {
-                    Some(f[5].parse().map_err(|_| bad())?)
+                    Some(f[axes + 2].parse().map_err(|_| bad())?)
                 },
-                outcome: f[6].to_string(),
+                outcome: f[axes + 3].to_string(),
             })
         })
         .collect()
 }
 
-#[allow(clippy::too_many_arguments)]
-fn summary(
+fn summary<G>(
     prov: &Provenance,
     scenario: &str,
     observer: &str,
-    grid: BasinGrid,
-    shard: [usize; 2],
-    range: [usize; 2],
+    (grid, shard, range): (G, [usize; 2], [usize; 2]),
     cycle: f64,
     pts: &[BasinPoint],
-) -> BasinSummary {
+) -> BasinSummary<G> {
     let converged = pts.iter().filter(|p| p.converged).count();
     BasinSummary {
         scenario: scenario.to_string(),
@@ -147,29 +154,32 @@ fn summary(
     }
 }
 
-fn write(dir: &Path, s: &BasinSummary, pts: &[BasinPoint]) -> Result<()> {
-    write_atomic(&dir.join("basin.csv"), &csv_bytes(pts))?;
+fn write<S: BasinScenario>(
+    dir: &Path,
+    s: &BasinSummary<S::Grid>,
+    pts: &[BasinPoint],
+) -> Result<()> {
+    write_atomic(&dir.join("basin.csv"), &csv_bytes::<S>(pts))?;
     write_json(&dir.join("basin.json"), s)
 }
 
 /// The provenance of a basin sweep: the grid (with its steps and tolerance) is its only
 /// analysis option; the shard is left out so the shards of one sweep share it.
-fn provenance(sc: &Scenario, kind: FeedbackKind, grid: &BasinGrid) -> Result<Provenance> {
+fn provenance<S: CliRobot>(p: &Prepared<S>, grid: &S::Grid) -> Result<Provenance> {
     Ok(Provenance::of(RunRecord::new(
         "basin",
-        config::feedback_name(kind),
+        S::feedback_label(p.feedback),
         grid,
-        sc,
+        &p.scenario,
     )?))
 }
 
 /// Runs the indices `range` of a basin grid that `done` lacks, appending each point to
 /// `checkpoint` as it completes, and returns the cycle's `θ̇1*` and every point of `range` in
 /// index order.
-fn sweep(
-    sc: &Scenario,
-    kind: FeedbackKind,
-    grid: &BasinGrid,
+fn sweep<S: CliRobot>(
+    p: &Prepared<S>,
+    grid: &S::Grid,
     range: std::ops::Range<usize>,
     mut done: BTreeMap<usize, WalkedPoint>,
     checkpoint: Option<&Checkpoint>,
@@ -193,22 +203,23 @@ fn sweep(
             (p.0)(n, total);
         }
     };
-    // The cycle's θ̇1* is only needed to judge the points: find it while they walk (it is not
+    // The cycle is only needed to judge the points: find it while they walk (it is not
     // checkpointed: one deterministic walk, found again on resume).
     let started = std::time::Instant::now();
     let (cycle, walked) = rayon::join(
-        || basin::cycle_thetadot1(sc),
-        || basin::walk_grid(sc, kind, grid, &todo, &on_point),
+        || p.scenario.basin_cycle(),
+        || basin::walk_grid(p, grid, &todo, &on_point),
     );
     bar.finish_and_clear();
     super::report_rate("basin", todo.len(), started.elapsed());
-    let cycle = cycle?.unwrap_or(f64::NAN);
-    for w in walked? {
+    let bad = |e| crate::bad_input(format!("scenario `{}`: {e}", p.scenario.name()));
+    let cycle = cycle.map_err(bad)?.unwrap_or(f64::NAN);
+    for w in walked.map_err(bad)? {
         done.insert(w.index, w);
     }
     let pts = done
         .values()
-        .map(|w| basin::judge(grid, sc.gait.psi_d, cycle, w))
+        .map(|w| basin::judge(&p.scenario, grid, cycle, w))
         .collect();
     Ok((cycle, pts))
 }
@@ -216,29 +227,32 @@ fn sweep(
 /// `--resume` in a directory without a checkpoint: `Some(summary)` if its `basin.json` is
 /// already this sweep's complete result, `None` if there is nothing there (the sweep starts
 /// from the beginning); a result of another sweep is refused, naming what differs.
-fn already_complete(dir: &Path, header: &Header) -> Result<Option<BasinSummary>> {
+fn already_complete<S: BasinScenario>(
+    dir: &Path,
+    started: &Header,
+) -> Result<Option<BasinSummary<S::Grid>>> {
     let path = dir.join("basin.json");
     let Ok(text) = std::fs::read_to_string(&path) else {
         return Ok(None);
     };
-    let s: BasinSummary = serde_json::from_str(&text)
+    let s: BasinSummary<serde_json::Value> = serde_json::from_str(&text)
         .map_err(|e| crate::bad_input(format!("{}: {e}", path.display())))?;
-    if s.fingerprint != header.fingerprint {
+    if s.fingerprint != started.fingerprint {
         return Err(crate::bad_input(format!(
             "{}: --resume of a different sweep: {}",
             path.display(),
             s.run
-                .describe_differences(&header.run, "the result there", "this run")
+                .describe_differences(&started.run, "the result there", "this run")
         )));
     }
-    if s.shard != header.shard {
+    if s.shard != started.shard {
         return Err(crate::bad_input(format!(
             "{}: --resume of shard {}/{} with --shard {}/{}",
             path.display(),
             s.shard[0],
             s.shard[1],
-            header.shard[0],
-            header.shard[1]
+            started.shard[0],
+            started.shard[1]
         )));
     }
     let csv = dir.join("basin.csv");
@@ -247,19 +261,35 @@ fn already_complete(dir: &Path, header: &Header) -> Result<Option<BasinSummary>>
     }
     // A result of an earlier version with the same fingerprint: the same points, named as
     // this version names them.
-    upgrade_csv_header(&csv, HEADER.trim_end(), LEGACY_HEADER)?;
+    if S::CSV_AXES == biped_core::scenario::Scenario::CSV_AXES {
+        upgrade_csv_header(&csv, &header::<S>(), LEGACY_HEADER)?;
+    }
+    let s: BasinSummary<S::Grid> = serde_json::from_str(&text)
+        .map_err(|e| crate::bad_input(format!("{}: {e}", path.display())))?;
     Ok(Some(s))
 }
 
-/// `biped basin`: the sweep of a three-link scenario (or the compass gait's), its outputs.
+/// `biped basin`: the sweep of any robot's scenario, its outputs.
 pub fn run(a: &BasinArgs) -> Result<()> {
-    let mut sc = match config::load_any(&a.scenario)? {
-        config::AnyScenario::ThreeLink(sc) => *sc,
-        config::AnyScenario::CompassGait(sc) => return super::compass::basin(&sc, a),
-        config::AnyScenario::Rabbit(sc) => return super::rabbit::basin(&sc, a),
-    };
-    let kind = config::apply(&mut sc, &a.run)?;
-    let (np, nd, nt) = parse_grid(&a.grid)?;
+    crate::robots::visit(config::load_any(&a.scenario)?, Sweep(a))
+}
+
+struct Sweep<'a>(&'a BasinArgs);
+
+impl Visitor for Sweep<'_> {
+    type Output = Result<()>;
+    fn visit<S: CliRobot>(self, sc: S) -> Result<()> {
+        run_on(&sc, self.0)
+    }
+}
+
+fn run_on<S: CliRobot>(sc: &S, a: &BasinArgs) -> Result<()> {
+    let p = crate::robots::prepare(sc, &a.run)?;
+    let dims = super::parse_grid(
+        a.grid.as_deref().unwrap_or(S::DEFAULT_GRID),
+        S::GRID_AXES,
+        S::DEFAULT_GRID,
+    )?;
     let shard = match &a.shard {
         Some(s) => parse_shard(s)?,
         None => (1, 1),
@@ -270,9 +300,11 @@ pub fn run(a: &BasinArgs) -> Result<()> {
             a.max_steps
         )));
     }
-    let mut grid = BasinGrid::paper(np, nd, nt);
-    grid.max_steps = a.max_steps;
-    let prov = provenance(&sc, kind, &grid)?;
+    let grid = p
+        .scenario
+        .basin_grid(&dims, a.max_steps)
+        .map_err(|e| crate::bad_input(format!("scenario `{}`: {e}", p.scenario.name())))?;
+    let prov = provenance(&p, &grid)?;
     let range = grid.shard(shard.0, shard.1);
     let header = Header::new("basin", [shard.0, shard.1], range.clone(), &prov);
     let (checkpoint, done) = match &a.out {
@@ -280,7 +312,7 @@ pub fn run(a: &BasinArgs) -> Result<()> {
             let path = dir.join(CHECKPOINT);
             if a.resume
                 && !path.exists()
-                && let Some(s) = already_complete(dir, &header)?
+                && let Some(s) = already_complete::<S>(dir, &header)?
             {
                 eprintln!(
                     "note: {}: the sweep is already complete; nothing to resume",
@@ -294,8 +326,7 @@ pub fn run(a: &BasinArgs) -> Result<()> {
         None => (None, BTreeMap::new()),
     };
     let (cycle, pts) = sweep(
-        &sc,
-        kind,
+        &p,
         &grid,
         range.clone(),
         done,
@@ -304,23 +335,21 @@ pub fn run(a: &BasinArgs) -> Result<()> {
     )?;
     let s = summary(
         &prov,
-        &sc.name,
-        config::feedback_name(kind),
-        grid,
-        [shard.0, shard.1],
-        [range.start, range.end],
+        p.scenario.name(),
+        S::feedback_label(p.feedback),
+        (grid, [shard.0, shard.1], [range.start, range.end]),
         cycle,
         &pts,
     );
     if let (Some(dir), Some(c)) = (&a.out, checkpoint) {
-        write(dir, &s, &pts)?;
+        write::<S>(dir, &s, &pts)?;
         c.finish()?;
     }
     report(a, &s)
 }
 
 /// Prints a basin summary, as JSON or as a sentence.
-fn report(a: &BasinArgs, s: &BasinSummary) -> Result<()> {
+fn report<G: Serialize>(a: &BasinArgs, s: &BasinSummary<G>) -> Result<()> {
     if a.json {
         crate::outln!("{}", serde_json::to_string(s)?)?;
     } else {
@@ -342,12 +371,35 @@ fn report(a: &BasinArgs, s: &BasinSummary) -> Result<()> {
     Ok(())
 }
 
-/// `biped merge` of basin shards.
+/// `biped merge` of basin shards, of any robot (the robot is the one the shards' scenario
+/// names).
 pub fn merge(a: &MergeArgs) -> Result<()> {
-    let mut first: Option<(BasinSummary, &Path)> = None;
+    let Some(first) = a.dirs.first() else {
+        bail!("no shard given")
+    };
+    let s: BasinSummary<serde_json::Value> =
+        super::read_shard(first, "basin.json", CHECKPOINT, "basin")?;
+    let sc = config::load_json(
+        &s.run.scenario,
+        &format!("{}: the scenario", first.join("basin.json").display()),
+    )?;
+    crate::robots::visit(sc, Merge(a))
+}
+
+struct Merge<'a>(&'a MergeArgs);
+
+impl Visitor for Merge<'_> {
+    type Output = Result<()>;
+    fn visit<S: CliRobot>(self, _: S) -> Result<()> {
+        merge_as::<S>(self.0)
+    }
+}
+
+fn merge_as<S: CliRobot>(a: &MergeArgs) -> Result<()> {
+    let mut first: Option<(BasinSummary<S::Grid>, &Path)> = None;
     let mut all: Vec<BasinPoint> = Vec::new();
     for d in &a.dirs {
-        let s: BasinSummary = super::read_shard(d, "basin.json", CHECKPOINT, "basin")?;
+        let s: BasinSummary<S::Grid> = super::read_shard(d, "basin.json", CHECKPOINT, "basin")?;
         if let Some((f, fdir)) = &first {
             crate::fingerprint::same_run(
                 &crate::fingerprint::ShardId {
@@ -364,7 +416,7 @@ pub fn merge(a: &MergeArgs) -> Result<()> {
                 },
             )?;
         }
-        let pts = parse_csv(&d.join("basin.csv"))?;
+        let pts = parse_csv::<S>(&d.join("basin.csv"))?;
         let [start, end] = s.range;
         if pts.len() != end - start || pts.iter().any(|p| !(start..end).contains(&p.index)) {
             return Err(crate::bad_input(format!(
@@ -395,13 +447,11 @@ pub fn merge(a: &MergeArgs) -> Result<()> {
         &prov,
         &f.scenario,
         &f.observer,
-        f.grid,
-        [1, 1],
-        [0, n],
+        (f.grid, [1, 1], [0, n]),
         f.cycle_thetadot1.unwrap_or(f64::NAN),
         &all,
     );
-    write(&a.out, &s, &all)?;
+    write::<S>(&a.out, &s, &all)?;
     crate::outln!(
         "merged {} shards: {} of {} points reach the cycle (share {:.3})",
         a.dirs.len(),

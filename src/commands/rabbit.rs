@@ -5,17 +5,15 @@
 //! [`biped_core::scenario::RABBIT_OBSERVERS`] (`--observer NAME`, resolved against that list); the
 //! analyses run on the true state and refuse an estimator by name.
 
-use crate::cli::{BasinArgs, FeedbackArg, LoopArgs, PoincareArgs};
+use crate::cli::{FeedbackArg, LoopArgs, PoincareArgs};
 use crate::fingerprint::{Provenance, RunRecord};
 use crate::output::{fmt_num, write_atomic, write_csv, write_json};
 use anyhow::Result;
-use biped_core::analysis::basin::{settled_since, walk_points};
 use biped_core::analysis::poincare::{LambdaMap, lambda_map_with};
 use biped_core::prepared::{Prepared, RobotScenario};
 use biped_core::robots::Robot;
 use biped_core::robots::rabbit::RabbitState;
 use biped_core::scenario::{RabbitDerived, RabbitFeedback, RabbitScenario};
-use biped_core::simulate::{Outcome, StartAt};
 use serde::Serialize;
 
 /// Applies the loop options to RABBIT's scenario: friction in the four actuated joints, the
@@ -131,11 +129,6 @@ pub fn prepare(sc: &RabbitScenario, a: &LoopArgs) -> Result<Prepared<RabbitScena
     let (scenario, feedback) = apply(sc, a)?;
     prepared(&scenario, feedback)
 }
-
-/// Steps walked from the scenario's initial state before an analysis starts from the last
-/// pre-impact state (the loop contracts by about `δ² ≈ 0.62` a step: 40 steps bring a push
-/// of the built-in size to rounding).
-const WARMUP_STEPS: usize = 40;
 
 /// λ of the gait's hybrid zero dynamics, [`biped_core::robots::rabbit::hzd::ZeroDynamics`]:
 /// what the closed loop's λ is compared with.
@@ -275,231 +268,6 @@ pub fn poincare(sc: &RabbitScenario, a: &PoincareArgs) -> Result<()> {
         zero_dynamics.fixed_point,
         zero_dynamics.slope
     )?;
-    Ok(())
-}
-
-/// RABBIT's basin grid (`docs/decisions.md` §27): the start is the pre-impact state on the
-/// zero-dynamics manifold whose virtual stance leg turns at `θ̇⁻`, its torso turned by `Δψ` and
-/// turning `Δψ̇` faster against the legs, whose absolute angles and rates stay (`ψ + Δψ`,
-/// `δi - Δψ`, and the same for the rates): the feet stay on the ground and `θ̇⁻` stays.
-#[derive(Debug, Clone, Copy, Serialize)]
-struct RabbitBasinGrid {
-    /// Values on the axes `[Δψ, Δψ̇, θ̇⁻]`.
-    grid: [usize; 3],
-    /// Range of `Δψ` (rad).
-    dpsi_offset: [f64; 2],
-    /// Range of `Δψ̇` (rad/s).
-    dpsidot_offset: [f64; 2],
-    /// Range of `θ̇⁻` (rad/s).
-    thetadot_minus: [f64; 2],
-    max_steps: usize,
-    /// A point has converged once `|θ̇⁻ - θ̇⁻*|` stays below this (rad/s).
-    tolerance: f64,
-}
-
-/// The value `i` of `n` evenly spaced in `r` (the middle for one).
-fn axis(n: usize, r: [f64; 2], i: usize) -> f64 {
-    if n == 1 {
-        0.5 * (r[0] + r[1])
-    } else {
-        r[0] + (r[1] - r[0]) * i as f64 / (n - 1) as f64
-    }
-}
-
-impl RabbitBasinGrid {
-    fn len(&self) -> usize {
-        self.grid.iter().product()
-    }
-
-    /// `(Δψ, Δψ̇, θ̇⁻)` of point `index` (θ̇⁻ fastest).
-    fn point(&self, index: usize) -> (f64, f64, f64) {
-        let [np, nd, nt] = self.grid;
-        let (ip, rest) = (index / (nd * nt), index % (nd * nt));
-        let (id, it) = (rest / nt, rest % nt);
-        (
-            axis(np, self.dpsi_offset, ip),
-            axis(nd, self.dpsidot_offset, id),
-            axis(nt, self.thetadot_minus, it),
-        )
-    }
-}
-
-#[derive(Serialize)]
-struct BasinRow {
-    index: usize,
-    dpsi_offset: f64,
-    dpsidot_offset: f64,
-    thetadot_minus: f64,
-    converged: bool,
-    steps: Option<usize>,
-    outcome: &'static str,
-}
-
-#[derive(Serialize)]
-struct RabbitBasin {
-    scenario: String,
-    robot: &'static str,
-    feedback: &'static str,
-    #[serde(flatten)]
-    grid: RabbitBasinGrid,
-    /// The closed loop's cycle `θ̇⁻*` (rad/s).
-    cycle_thetadot_minus: f64,
-    points: usize,
-    converged: usize,
-    share: f64,
-    fingerprint: String,
-    run: RunRecord,
-}
-
-/// `biped basin` on RABBIT: a grid over the torso's angle and rate offsets and the virtual
-/// stance leg's rate before an impact; a point converges if `θ̇⁻` settles within 1e-3 rad/s of
-/// the cycle's, as for the three-link biped.
-pub fn basin(sc: &RabbitScenario, a: &BasinArgs) -> Result<()> {
-    const COMMAND: &str = "basin";
-    let (sc, fb) = apply_true_state(sc, &a.run, COMMAND)?;
-    if a.shard.is_some() {
-        return Err(crate::bad_input(
-            "--shard: RABBIT's basin is not sharded yet",
-        ));
-    }
-    if a.resume {
-        return Err(crate::bad_input(
-            "--resume: RABBIT's basin is not checkpointed yet",
-        ));
-    }
-    let n = super::parse_grid(&a.grid, &["NPSI", "NDPSI", "NTHETA"], "5x5x11")?;
-    if a.max_steps == 0 || a.max_steps > 10_000 {
-        return Err(crate::bad_input(format!(
-            "--max-steps {}: must be in [1, 10000]",
-            a.max_steps
-        )));
-    }
-    let grid = RabbitBasinGrid {
-        grid: [n[0], n[1], n[2]],
-        dpsi_offset: [-0.1, 0.1],
-        dpsidot_offset: [-0.5, 0.5],
-        thetadot_minus: [-3.0, -0.5],
-        max_steps: a.max_steps,
-        tolerance: 1e-3,
-    };
-    // The cycle: the loop walked from the gait's fixed point.
-    let p = prepared(&sc, fb)?;
-    let fixed = p.derived.zero_dynamics.pre_impact_state(&p.derived.orbit);
-    let mut lp = p.closed_loop();
-    let cycle = biped_core::analysis::cycle_rate(&mut lp, &fixed, WARMUP_STEPS).ok_or_else(|| {
-        anyhow::anyhow!(
-            "scenario `{}`: the loop walked from the gait's fixed point does not settle on a period-one cycle",
-            sc.name
-        )
-    })?;
-    // The controller's zero dynamics, through the controller (eq. 30's `p(θ̇)`).
-    let controller = p.controller();
-    let start = |i: usize| {
-        let (dpsi, dpsidot, thetadot) = grid.point(i);
-        let on_z = controller
-            .zero_dynamics_point(thetadot)
-            .unwrap_or_else(RabbitState::zeros);
-        let mut x = on_z;
-        // x = [δ̇1, δ̇2, κ̇1, κ̇2, ψ̇, δ1, δ2, κ1, κ2, ψ]: the torso alone moves.
-        for (i, d) in [(0, -dpsidot), (1, -dpsidot), (4, dpsidot)] {
-            x[i] += d;
-        }
-        for (i, d) in [(5, -dpsi), (6, -dpsi), (9, dpsi)] {
-            x[i] += d;
-        }
-        (x, x)
-    };
-    let make = || p.closed_loop();
-    let bar = crate::output::progress_bar(
-        grid.len() as u64,
-        "basin {bar:40} {pos}/{len} points, {elapsed} elapsed, ETA {eta}",
-    );
-    let total = grid.len();
-    let done_count = std::sync::atomic::AtomicUsize::new(0);
-    let started = std::time::Instant::now();
-    let walked = walk_points(
-        &make,
-        StartAt::BeforeImpact,
-        start,
-        0..grid.len(),
-        grid.max_steps,
-        &|| {
-            bar.inc(1);
-            if let Some(p) = &a.progress {
-                let n = done_count.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                (p.0)(n, total);
-            }
-        },
-    );
-    bar.finish_and_clear();
-    super::report_rate("basin", grid.len(), started.elapsed());
-    let rows: Vec<BasinRow> = walked
-        .iter()
-        .enumerate()
-        .map(|(i, (o, rates))| {
-            let since = settled_since(rates, cycle, grid.tolerance);
-            let converged = *o == Outcome::Walking && since.is_some();
-            let (dpsi, dpsidot, thetadot) = grid.point(i);
-            BasinRow {
-                index: i,
-                dpsi_offset: dpsi,
-                dpsidot_offset: dpsidot,
-                thetadot_minus: thetadot,
-                converged,
-                steps: since.filter(|_| converged),
-                outcome: o.name(),
-            }
-        })
-        .collect();
-    let converged = rows.iter().filter(|r| r.converged).count();
-    let prov = provenance("basin", fb, &grid, &sc)?;
-    let s = RabbitBasin {
-        scenario: sc.name.clone(),
-        robot: "rabbit",
-        feedback: fb.name(),
-        grid,
-        cycle_thetadot_minus: cycle,
-        points: rows.len(),
-        converged,
-        share: converged as f64 / rows.len() as f64,
-        fingerprint: prov.fingerprint,
-        run: prov.run,
-    };
-    if let Some(dir) = &a.out {
-        let mut csv = String::from(
-            "index,dpsi_offset_rad,dpsidot_offset_rad_per_s,thetadot_minus_rad_per_s,converged,steps,outcome\n",
-        );
-        for r in &rows {
-            csv.push_str(&format!(
-                "{},{},{},{},{},{},{}\n",
-                r.index,
-                fmt_num(r.dpsi_offset),
-                fmt_num(r.dpsidot_offset),
-                fmt_num(r.thetadot_minus),
-                r.converged as u8,
-                r.steps.map(|v| v.to_string()).unwrap_or_default(),
-                r.outcome
-            ));
-        }
-        write_atomic(&dir.join("basin.csv"), csv.as_bytes())?;
-        write_json(&dir.join("basin.json"), &s)?;
-    }
-    if a.json {
-        crate::outln!("{}", serde_json::to_string(&s)?)?;
-    } else {
-        crate::outln!(
-            "basin of {} (RABBIT, {} feedback): {} of {} points reach the cycle thetadot- = {:.6} rad/s (share {:.3}); axes: torso angle offset in {:?} rad, torso rate offset in {:?} rad/s, thetadot- in {:?} rad/s on the zero-dynamics manifold",
-            s.scenario,
-            s.feedback,
-            s.converged,
-            s.points,
-            cycle,
-            s.share,
-            grid.dpsi_offset,
-            grid.dpsidot_offset,
-            grid.thetadot_minus
-        )?;
-    }
     Ok(())
 }
 

@@ -209,10 +209,18 @@ where
     )?;
     let (left, right) = area.split_horizontally(area.dim_in_pixel().0 * 11 / 20);
     let psi_d = d.smo.gait.psi_d;
-    let e = |p: &biped_core::analysis::basin::BasinPoint| (p.psi - psi_d, p.dpsi, p.thetadot1);
+    let e = |p: &biped_core::analysis::basin::BasinPoint| {
+        (p.coordinates[0] - psi_d, p.coordinates[1], p.coordinates[2])
+    };
     let er = style::range(b.points.iter().map(|p| e(p).0).chain([b.star.0]), 0.1);
-    let dr = style::range(b.points.iter().map(|p| p.dpsi).chain([b.star.1]), 0.1);
-    let tr = style::range(b.points.iter().map(|p| p.thetadot1).chain([b.star.2]), 0.05);
+    let dr = style::range(
+        b.points.iter().map(|p| p.coordinates[1]).chain([b.star.1]),
+        0.1,
+    );
+    let tr = style::range(
+        b.points.iter().map(|p| p.coordinates[2]).chain([b.star.2]),
+        0.05,
+    );
 
     // 3-D scatter: x = e_ψ, y (up) = θ̂̇1(T_I⁰), z = e_ψ̇.
     let mut c = ChartBuilder::on(&left)
@@ -275,14 +283,14 @@ where
         (
             &top,
             "e_ψ(T_I⁰) (rad)",
-            |p, psi_d| p.psi - psi_d,
+            |p, psi_d| p.coordinates[0] - psi_d,
             er.clone(),
             b.star.0,
         ),
         (
             &bottom,
             "e_dψ(T_I⁰) (rad/s)",
-            |p, _| p.dpsi,
+            |p, _| p.coordinates[1],
             dr.clone(),
             b.star.1,
         ),
@@ -297,7 +305,7 @@ where
         mesh!(c, "dθˆ1/dt at T_I⁰ (rad/s)", ylabel);
         let mut cells: Vec<((f64, f64), usize, usize)> = Vec::new();
         for p in &b.points {
-            let key = (p.thetadot1, axis(p, psi_d));
+            let key = (p.coordinates[2], axis(p, psi_d));
             match cells.iter_mut().find(|c| c.0 == key) {
                 Some(c) => {
                     c.1 += p.converged as usize;
@@ -339,11 +347,11 @@ pub fn fig08(d: &Computed, dir: &Path) -> Result<()> {
         d.basin.points.iter().map(|p| {
             vec![
                 p.index as f64,
-                p.psi,
-                p.dpsi,
-                p.psi - psi_d,
-                p.dpsi,
-                p.thetadot1,
+                p.coordinates[0],
+                p.coordinates[1],
+                p.coordinates[0] - psi_d,
+                p.coordinates[1],
+                p.coordinates[2],
                 p.converged as u8 as f64,
                 p.steps.map(|s| s as f64).unwrap_or(f64::NAN),
             ]

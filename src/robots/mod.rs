@@ -10,6 +10,7 @@ mod three_link;
 use crate::cli::{LoopArgs, SimulateArgs};
 use crate::record::Steps;
 use anyhow::Result;
+use biped_core::analysis::basin::BasinScenario;
 use biped_core::observer::registry::FeedbackPath;
 use biped_core::prepared::{Prepared, RobotScenario};
 use biped_core::robots::Robot;
@@ -22,7 +23,7 @@ pub type StateOf<S> = <<S as RobotScenario>::Robot as Robot>::State;
 pub type TorqueOf<S> = <<S as RobotScenario>::Robot as Robot>::Torque;
 
 /// A robot as the command line runs it.
-pub trait CliRobot: RobotScenario {
+pub trait CliRobot: BasinScenario {
     /// Steps walked on the true state from the scenario's initial state before a return map
     /// starts from the last pre-impact state.
     const RETURN_MAP_WARMUP: usize = biped_core::analysis::poincare::RETURN_MAP_WARMUP;

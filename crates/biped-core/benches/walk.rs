@@ -7,9 +7,11 @@
 
 mod common;
 
-use biped_core::analysis::basin::{BasinGrid, basin};
+use biped_core::analysis::basin::{GridShape, basin};
 use biped_core::analysis::poincare::{lambda_at, scenario_errors};
 use biped_core::observer::Discretization;
+use biped_core::prepared::RobotScenario;
+use biped_core::robots::three_link::basin::PaperGrid;
 use biped_core::scenario::FeedbackKind;
 use biped_core::simulate::{NoHooks, Outcome};
 use common::{scenario_for, settled, with_discretization};
@@ -75,13 +77,16 @@ fn lambda_bench(c: &mut Criterion) {
 /// includes the 80-step true-state walk that locates the cycle.
 fn basin_bench(c: &mut Criterion) {
     let sc = scenario_for(FeedbackKind::SMO);
-    let mut grid = BasinGrid::paper(4, 5, 5);
+    let mut grid = PaperGrid::paper(4, 5, 5);
     grid.max_steps = 6;
     let mut g = c.benchmark_group("basin");
     g.sample_size(10);
     g.measurement_time(Duration::from_secs(60));
     g.bench_function("4x5x5_6steps", |b| {
-        b.iter(|| basin(&sc, FeedbackKind::SMO, &grid, 0..grid.len(), &|| {}).unwrap())
+        b.iter(|| {
+            let p = sc.prepare(FeedbackKind::SMO).unwrap();
+            basin(&p, &grid, 0..grid.len(), &|| {}).unwrap()
+        })
     });
     g.finish();
 }

@@ -227,6 +227,14 @@ pub enum ScenarioError {
         /// The controller's name.
         controller: &'static str,
     },
+    /// An analysis centred on the scenario's cycle, whose walk settles on none.
+    #[error(
+        "the walk from the scenario's initial state settles on no period-one cycle in {steps} steps: this analysis is centred on the cycle"
+    )]
+    NoCycle {
+        /// The steps walked.
+        steps: usize,
+    },
     /// A RABBIT scenario without `[gait]` asked to walk.
     #[error(
         "[gait] is missing: RABBIT's feedback holds a gait's virtual constraints (`biped gait --scenario rabbit` finds one)"

@@ -150,9 +150,9 @@ pub(super) fn basin_contains_star(d: &Computed) -> Finding {
     let ps = span([g.psi_ratio[0] * psi_d, g.psi_ratio[1] * psi_d]);
     let nearest = b.points.iter().min_by(|p, q| {
         let dist = |p: &BasinPoint| {
-            ((p.psi - psi_d - b.star.0) / ps).powi(2)
-                + ((p.dpsi - b.star.1) / span(g.dpsi)).powi(2)
-                + ((p.thetadot1 - b.star.2) / span(g.theta)).powi(2)
+            ((p.coordinates[0] - psi_d - b.star.0) / ps).powi(2)
+                + ((p.coordinates[1] - b.star.1) / span(g.dpsi)).powi(2)
+                + ((p.coordinates[2] - b.star.2) / span(g.theta)).powi(2)
         };
         dist(p).total_cmp(&dist(q))
     });
@@ -170,7 +170,7 @@ pub(super) fn basin_contains_star(d: &Computed) -> Finding {
         .points
         .iter()
         .filter(|p| p.converged)
-        .map(|p| p.thetadot1)
+        .map(|p| p.coordinates[2])
         .fold(f64::NEG_INFINITY, f64::max);
     let fail_text = if failed.is_empty() {
         "every grid point converges".to_string()
@@ -180,11 +180,11 @@ pub(super) fn basin_contains_star(d: &Computed) -> Finding {
             failed.len(),
             failed
                 .iter()
-                .map(|p| p.thetadot1)
+                .map(|p| p.coordinates[2])
                 .fold(f64::INFINITY, f64::min),
             failed
                 .iter()
-                .map(|p| p.thetadot1)
+                .map(|p| p.coordinates[2])
                 .fold(f64::NEG_INFINITY, f64::max),
             outcomes
                 .iter()
@@ -202,9 +202,9 @@ pub(super) fn basin_contains_star(d: &Computed) -> Finding {
                 b.star.0,
                 b.star.1,
                 b.star.2,
-                p.psi - psi_d,
-                p.dpsi,
-                p.thetadot1,
+                p.coordinates[0] - psi_d,
+                p.coordinates[1],
+                p.coordinates[2],
                 if p.converged {
                     "converges"
                 } else {

@@ -1,93 +1,112 @@
-//! The basin of attraction over initial estimation errors (Fig. 8): a grid over the real `ψ`,
-//! `ψ̇` and the estimated `θ̂̇1(T_I⁰)` just before an initial impact, the estimate on `Ŝ ∩ Ẑ`;
-//! each point is marked by whether the closed loop reaches the stable cycle, and in how many
-//! steps. Points are independent and run in parallel; a grid can be split into shards.
+//! Basins of attraction, for every robot behind one trait ([`BasinScenario`]): a grid over a
+//! robot's starting states (the paper's Fig. 8 for the three-link biped: the real `ψ`, `ψ̇` and
+//! the estimated `θ̂̇1(T_I⁰)` just before an initial impact, the estimate on `Ŝ ∩ Ẑ`); each point
+//! is marked by whether the closed loop reaches the stable cycle, and in how many steps.
+//! Points are independent and run in parallel; a grid can be split into shards, and a sweep's
+//! walked points ([`WalkedPoint`]) are what a checkpoint keeps.
+//!
+//! A robot's grid (its axes, their ranges, how a point becomes a starting state and where
+//! the cycle is) is the robot's own (`robots::*::basin`); the sweep, the judging and the
+//! shards are this module's, the same for every robot.
 
 use super::MakeLoop;
-use super::poincare::orientation_error;
-use crate::control::Controller;
-use crate::prepared::RobotScenario;
+use crate::prepared::{Prepared, RobotScenario, ScenarioError};
 use crate::robots::Robot;
-use crate::robots::three_link::{StateVector, ThreeLinkBiped};
-use crate::scenario::{FeedbackKind, Scenario, ScenarioError};
 use crate::simulate::{Outcome, Recorder, StartAt};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-/// The grid (paper: `ψ ∈ [0.8, 1.2] ψ_d`, `ψ̇ ∈ [-0.1, 0.1]`, `θ̂̇1 ∈ [-3, -0.5]`).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct BasinGrid {
-    /// Number of values of the real `ψ`.
-    pub n_psi: usize,
-    /// Number of values of the real `ψ̇`.
-    pub n_dpsi: usize,
-    /// Number of values of `θ̂̇1(T_I⁰)`.
-    pub n_theta: usize,
-    /// Range of the real `ψ` as multiples of `ψ_d`.
-    pub psi_ratio: [f64; 2],
-    /// Range of the real `ψ̇` (rad/s).
-    pub dpsi: [f64; 2],
-    /// Range of `θ̂̇1(T_I⁰)` (rad/s).
-    pub theta: [f64; 2],
+/// A robot's basin grid: how many points, how long each walks, when it has converged.
+pub trait GridShape {
+    /// The number of values on each axis (row-major: the first axis slowest).
+    fn dims(&self) -> Vec<usize>;
     /// Steps walked from each point.
-    pub max_steps: usize,
-    /// A point has converged once `|θ̇1⁻ - θ̇1*|` stays below this (rad/s).
-    pub tolerance: f64,
-}
-
-impl BasinGrid {
-    /// The paper's ranges with `n` values on each axis.
-    pub fn paper(n_psi: usize, n_dpsi: usize, n_theta: usize) -> Self {
-        Self {
-            n_psi,
-            n_dpsi,
-            n_theta,
-            psi_ratio: [0.8, 1.2],
-            dpsi: [-0.1, 0.1],
-            theta: [-3.0, -0.5],
-            max_steps: 25,
-            tolerance: 1e-3,
-        }
-    }
+    fn max_steps(&self) -> usize;
+    /// A point has converged once `|θ̇1⁻ - θ̇1*|` (the stance leg's rate before impact) stays
+    /// below this (rad/s).
+    fn tolerance(&self) -> f64;
 
     /// Number of points.
-    pub fn len(&self) -> usize {
-        self.n_psi * self.n_dpsi * self.n_theta
+    fn len(&self) -> usize {
+        self.dims().iter().product()
     }
 
     /// Whether the grid is empty.
-    pub fn is_empty(&self) -> bool {
+    fn is_empty(&self) -> bool {
         self.len() == 0
-    }
-
-    fn axis(n: usize, r: [f64; 2], i: usize) -> f64 {
-        if n <= 1 {
-            0.5 * (r[0] + r[1])
-        } else {
-            r[0] + (r[1] - r[0]) * i as f64 / (n - 1) as f64
-        }
-    }
-
-    /// `(ψ, ψ̇, θ̂̇1)` of point `index` (row-major: ψ slowest, θ̂̇1 fastest).
-    pub fn point(&self, psi_d: f64, index: usize) -> (f64, f64, f64) {
-        let it = index % self.n_theta;
-        let id = (index / self.n_theta) % self.n_dpsi;
-        let ip = index / (self.n_theta * self.n_dpsi);
-        (
-            Self::axis(self.n_psi, self.psi_ratio, ip) * psi_d,
-            Self::axis(self.n_dpsi, self.dpsi, id),
-            Self::axis(self.n_theta, self.theta, it),
-        )
     }
 
     /// Indices of shard `k` of `n` (1-based `k`): contiguous blocks, so shards of a job
     /// array cover the grid once.
-    pub fn shard(&self, k: usize, n: usize) -> std::ops::Range<usize> {
+    fn shard(&self, k: usize, n: usize) -> std::ops::Range<usize> {
         let len = self.len();
-        let start = len * (k - 1) / n;
-        let end = len * k / n;
-        start..end
+        len * (k - 1) / n..len * k / n
     }
+}
+
+/// A robot's scenario whose closed loop has a basin of attraction: the grid it sweeps and
+/// where each of the grid's points starts. Implemented in each robot's folder.
+pub trait BasinScenario: RobotScenario {
+    /// The grid: its axes' counts and ranges, as `basin.json` records it.
+    type Grid: GridShape
+        + Clone
+        + std::fmt::Debug
+        + PartialEq
+        + Serialize
+        + serde::de::DeserializeOwned
+        + Send
+        + Sync;
+    /// The axes as `--grid` names their counts (`NPSI`, ...).
+    const GRID_AXES: &'static [&'static str];
+    /// `--grid`'s default.
+    const DEFAULT_GRID: &'static str;
+    /// The axes' columns in `basin.csv`, each with its unit (docs/conventions.md).
+    const CSV_AXES: &'static [&'static str];
+    /// Where each point's state is taken.
+    const START_AT: StartAt = StartAt::BeforeImpact;
+
+    /// The grid with `dims` values on the axes and `max_steps` steps from each point.
+    fn basin_grid(&self, dims: &[usize], max_steps: usize) -> Result<Self::Grid, ScenarioError>;
+
+    /// The axes' values at point `index` (the columns [`Self::CSV_AXES`]).
+    fn basin_coordinates(&self, grid: &Self::Grid, index: usize) -> Vec<f64>;
+
+    /// The true state and the estimate point `index` starts from (taken where
+    /// [`Self::START_AT`] says), built from the prepared scenario (its controller's zero
+    /// dynamics where the grid starts on them).
+    fn basin_start(
+        p: &Prepared<Self>,
+        grid: &Self::Grid,
+        index: usize,
+    ) -> Result<(StateOf<Self>, StateOf<Self>), ScenarioError>;
+
+    /// The stance leg's rate before impact on the stable cycle the points are judged against
+    /// (`None` if the scenario's true-state walk settles on none: then no point converges).
+    fn basin_cycle(&self) -> Result<Option<f64>, ScenarioError>;
+}
+
+/// The state of the robot of scenario `S`.
+pub type StateOf<S> = <<S as RobotScenario>::Robot as Robot>::State;
+
+/// The value `i` of `n` evenly spaced in `r` (the middle for one).
+pub fn axis_value(n: usize, r: [f64; 2], i: usize) -> f64 {
+    if n <= 1 {
+        0.5 * (r[0] + r[1])
+    } else {
+        r[0] + (r[1] - r[0]) * i as f64 / (n - 1) as f64
+    }
+}
+
+/// The values of point `index` of a row-major grid with `dims` values on axes spanning
+/// `ranges` (the last axis fastest).
+pub fn grid_values(dims: &[usize], ranges: &[[f64; 2]], index: usize) -> Vec<f64> {
+    let mut rest = index;
+    let mut out = vec![0.0; dims.len()];
+    for k in (0..dims.len()).rev() {
+        out[k] = axis_value(dims[k], ranges[k], rest % dims[k]);
+        rest /= dims[k];
+    }
+    out
 }
 
 /// The result at one grid point.
@@ -95,28 +114,15 @@ impl BasinGrid {
 pub struct BasinPoint {
     /// Index in the grid.
     pub index: usize,
-    /// Real `ψ(T_I⁰)` (rad).
-    pub psi: f64,
-    /// Real `ψ̇(T_I⁰)` (rad/s).
-    pub dpsi: f64,
-    /// `θ̂̇1(T_I⁰)` (rad/s).
-    pub thetadot1: f64,
+    /// The axes' values ([`BasinScenario::CSV_AXES`]; for the three-link biped the real
+    /// `ψ(T_I⁰)` (rad), the real `ψ̇(T_I⁰)` (rad/s) and `θ̂̇1(T_I⁰)` (rad/s)).
+    pub coordinates: Vec<f64>,
     /// Whether the loop reached the cycle.
     pub converged: bool,
     /// Step from which `θ̇1⁻` stayed within the tolerance of the cycle.
     pub steps: Option<usize>,
     /// The run's outcome (`walking`, `fell`, ...).
     pub outcome: String,
-}
-
-/// `θ̇1*` of the stable cycle: the true-state loop walked from the scenario's initial state.
-pub fn cycle_thetadot1(sc: &Scenario) -> Result<Option<f64>, ScenarioError> {
-    let mut lp = sc.closed_loop(FeedbackKind::TrueState)?;
-    Ok(super::cycle_rate(
-        &mut lp,
-        &sc.initial_true().to_vector(),
-        80,
-    ))
 }
 
 /// Walks `steps` steps of `lp` from the true state `x` and the estimate `x_hat` (taken where
@@ -186,43 +192,6 @@ where
         .collect()
 }
 
-/// The three-link grid's starting point `index`: the estimate at `p(θ̂̇1)` (eq. 30) on the
-/// controller's zero-dynamics manifold ([`Controller::zero_dynamics_point`]), the real state
-/// off it by the grid's `ψ` and `ψ̇` around the gait's `psi_d`.
-fn grid_start(
-    controller: &dyn Controller<ThreeLinkBiped>,
-    psi_d: f64,
-    grid: &BasinGrid,
-    index: usize,
-) -> Result<(StateVector, StateVector), ScenarioError> {
-    let (psi, dpsi, theta) = grid.point(psi_d, index);
-    let est = controller
-        .zero_dynamics_point(theta)
-        .ok_or(ScenarioError::NoZeroDynamics {
-            controller: controller.name(),
-        })?;
-    Ok((est + orientation_error((psi - psi_d, dpsi)), est))
-}
-
-/// Walks one grid point and returns its outcome and the `θ̇1⁻` of each step.
-fn walk_point(
-    sc: &Scenario,
-    kind: FeedbackKind,
-    grid: &BasinGrid,
-    index: usize,
-) -> Result<(Outcome, Vec<f64>), ScenarioError> {
-    let p = sc.prepare(kind)?;
-    let mut lp = p.closed_loop();
-    let (x, xh) = grid_start(p.controller(), sc.gait.psi_d, grid, index)?;
-    Ok(walk_from(
-        &mut lp,
-        StartAt::BeforeImpact,
-        &x,
-        &xh,
-        grid.max_steps,
-    ))
-}
-
 /// The step (from 1) from which the stance leg rates before impact `rates` stayed within `tol`
 /// of the cycle's `cycle` until the end, if they did at the last step.
 pub fn settled_since(rates: &[f64], cycle: f64, tol: f64) -> Option<usize> {
@@ -235,23 +204,6 @@ pub fn settled_since(rates: &[f64], cycle: f64, tol: f64) -> Option<usize> {
         }
     }
     since
-}
-
-/// Evaluates one grid point against the cycle `θ̇1* = cycle`.
-pub fn basin_point(
-    sc: &Scenario,
-    kind: FeedbackKind,
-    grid: &BasinGrid,
-    cycle: f64,
-    index: usize,
-) -> Result<BasinPoint, ScenarioError> {
-    let (outcome, td) = walk_point(sc, kind, grid, index)?;
-    Ok(judge(
-        grid,
-        sc.gait.psi_d,
-        cycle,
-        &WalkedPoint::new(index, &outcome, &td),
-    ))
 }
 
 /// One grid point walked but not yet judged against the cycle: what a checkpoint of a basin
@@ -268,7 +220,8 @@ pub struct WalkedPoint {
 }
 
 impl WalkedPoint {
-    fn new(index: usize, outcome: &Outcome, rates: &[f64]) -> Self {
+    /// The walk of point `index`: its outcome and the stance leg's rate before each impact.
+    pub fn new(index: usize, outcome: &Outcome, rates: &[f64]) -> Self {
         Self {
             index,
             outcome: outcome.name().to_string(),
@@ -277,31 +230,40 @@ impl WalkedPoint {
     }
 }
 
-/// Walks the grid points `indices` of the scenario's loop in parallel, calling `done` with each
+/// Walks the grid points `indices` of the prepared loop in parallel, calling `done` with each
 /// as it completes (in completion order, from the worker threads); the results come in the
-/// order of `indices`.
-pub fn walk_grid(
-    sc: &Scenario,
-    kind: FeedbackKind,
-    grid: &BasinGrid,
+/// order of `indices`. A grid whose start cannot be built (a controller without zero
+/// dynamics) is refused before any worker starts.
+pub fn walk_grid<S: BasinScenario>(
+    p: &Prepared<S>,
+    grid: &S::Grid,
     indices: &[usize],
     done: &(dyn Fn(&WalkedPoint) + Sync),
 ) -> Result<Vec<WalkedPoint>, ScenarioError> {
-    let p = sc.prepare(kind)?;
-    let controller = p.controller();
-    // The controller defines its zero dynamics or not at all: ask once, before the workers.
-    grid_start(controller, sc.gait.psi_d, grid, 0)?;
     let make = || p.closed_loop();
+    walk_grid_with(p, &make, grid, indices, done)
+}
+
+/// [`walk_grid`] on loops built by `make` (a user's own observer in the prepared loop).
+pub fn walk_grid_with<S: BasinScenario>(
+    p: &Prepared<S>,
+    make: &MakeLoop<'_, S::Robot>,
+    grid: &S::Grid,
+    indices: &[usize],
+    done: &(dyn Fn(&WalkedPoint) + Sync),
+) -> Result<Vec<WalkedPoint>, ScenarioError> {
+    let starts = indices
+        .par_iter()
+        .map(|&i| S::basin_start(p, grid, i))
+        .collect::<Result<Vec<_>, _>>()?;
+    let at: Vec<usize> = (0..indices.len()).collect();
     let walked = walk_indices(
-        &make,
-        StartAt::BeforeImpact,
-        |i| {
-            grid_start(controller, sc.gait.psi_d, grid, i)
-                .unwrap_or((StateVector::zeros(), StateVector::zeros()))
-        },
-        indices,
-        grid.max_steps,
-        &|i, o, rates| done(&WalkedPoint::new(i, o, rates)),
+        make,
+        S::START_AT,
+        |k| starts[k],
+        &at,
+        grid.max_steps(),
+        &|k, o, rates| done(&WalkedPoint::new(indices[k], o, rates)),
     );
     Ok(indices
         .iter()
@@ -310,41 +272,38 @@ pub fn walk_grid(
         .collect())
 }
 
-/// Judges a walked point against the cycle `θ̇1* = cycle` (NaN if there is none: then no point
-/// converges), as [`basin`] does.
-pub fn judge(grid: &BasinGrid, psi_d: f64, cycle: f64, w: &WalkedPoint) -> BasinPoint {
-    let (psi, dpsi, theta) = grid.point(psi_d, w.index);
-    let since = settled_since(&w.rates, cycle, grid.tolerance);
+/// Judges a walked point against the cycle's `θ̇1* = cycle` (NaN if there is none: then no
+/// point converges).
+pub fn judge<S: BasinScenario>(sc: &S, grid: &S::Grid, cycle: f64, w: &WalkedPoint) -> BasinPoint {
+    let since = settled_since(&w.rates, cycle, grid.tolerance());
     let converged = w.outcome == Outcome::Walking.name() && since.is_some();
     BasinPoint {
         index: w.index,
-        psi,
-        dpsi,
-        thetadot1: theta,
+        coordinates: sc.basin_coordinates(grid, w.index),
         converged,
         steps: if converged { since } else { None },
         outcome: w.outcome.clone(),
     }
 }
 
-/// Evaluates the indices `range` of the grid in parallel, calling `progress` after each point.
-pub fn basin(
-    sc: &Scenario,
-    kind: FeedbackKind,
-    grid: &BasinGrid,
+/// Evaluates the indices `range` of the grid in parallel, calling `progress` after each point;
+/// returns the cycle's `θ̇1*` (NaN if there is none) and the points in index order.
+pub fn basin<S: BasinScenario>(
+    p: &Prepared<S>,
+    grid: &S::Grid,
     range: std::ops::Range<usize>,
     progress: &(dyn Fn() + Sync),
 ) -> Result<(f64, Vec<BasinPoint>), ScenarioError> {
     let indices: Vec<usize> = range.collect();
     // The cycle's θ̇1* is only needed to classify the points: find it while the points walk.
     let (cycle, walked) = rayon::join(
-        || cycle_thetadot1(sc),
-        || walk_grid(sc, kind, grid, &indices, &|_| progress()),
+        || p.scenario.basin_cycle(),
+        || walk_grid(p, grid, &indices, &|_| progress()),
     );
     let cycle = cycle?.unwrap_or(f64::NAN);
     let pts = walked?
         .iter()
-        .map(|w| judge(grid, sc.gait.psi_d, cycle, w))
+        .map(|w| judge(&p.scenario, grid, cycle, w))
         .collect();
     Ok((cycle, pts))
 }

@@ -33,6 +33,7 @@
 //! The impact ([`CompassGait::impact`]) is Drake's `CollisionDynamics`: rigid, perfectly
 //! inelastic, no slip, the old stance foot released, then the legs are relabelled.
 
+pub mod basin;
 mod impact;
 mod params;
 mod robot;

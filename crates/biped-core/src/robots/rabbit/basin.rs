@@ -1,0 +1,117 @@
+//! RABBIT's basin grid (`docs/decisions.md` §27): the start is the pre-impact state on the
+//! controller's zero-dynamics manifold whose virtual stance leg turns at `θ̇⁻`, with the torso
+//! turned by `Δψ` and turning `Δψ̇` faster against the legs, whose absolute angles and rates
+//! stay (`ψ + Δψ`, `δi - Δψ`, and the same for the rates): the feet stay on the ground and
+//! `θ̇⁻` stays. As on the three-link biped (Fig. 8), the offsets are the robot's, the estimate
+//! starts on the manifold: with an estimator the grid is over initial orientation errors.
+
+use crate::analysis::basin::{BasinScenario, GridShape, grid_values};
+use crate::observer::registry::FeedbackPath;
+use crate::prepared::{Prepared, RobotScenario, ScenarioError};
+use crate::robots::rabbit::RabbitState;
+use crate::scenario::RabbitScenario;
+use serde::{Deserialize, Serialize};
+
+/// The grid over `[Δψ, Δψ̇, θ̇⁻]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RabbitGrid {
+    /// Values on the axes `[Δψ, Δψ̇, θ̇⁻]`.
+    pub dims: [usize; 3],
+    /// Range of `Δψ` (rad).
+    pub dpsi_offset: [f64; 2],
+    /// Range of `Δψ̇` (rad/s).
+    pub dpsidot_offset: [f64; 2],
+    /// Range of `θ̇⁻` (rad/s).
+    pub thetadot_minus: [f64; 2],
+    /// Steps walked from each point.
+    pub max_steps: usize,
+    /// A point has converged once `|θ̇⁻ - θ̇⁻*|` stays below this (rad/s).
+    pub tolerance: f64,
+}
+
+impl RabbitGrid {
+    /// `(Δψ, Δψ̇, θ̇⁻)` of point `index` (θ̇⁻ fastest).
+    pub fn point(&self, index: usize) -> [f64; 3] {
+        let v = grid_values(
+            &self.dims,
+            &[self.dpsi_offset, self.dpsidot_offset, self.thetadot_minus],
+            index,
+        );
+        [v[0], v[1], v[2]]
+    }
+}
+
+impl GridShape for RabbitGrid {
+    fn dims(&self) -> Vec<usize> {
+        self.dims.to_vec()
+    }
+    fn max_steps(&self) -> usize {
+        self.max_steps
+    }
+    fn tolerance(&self) -> f64 {
+        self.tolerance
+    }
+}
+
+/// Steps walked from the gait's fixed point to find the closed loop's cycle (the loop
+/// contracts by about `δ² ≈ 0.62` a step).
+const CYCLE_STEPS: usize = 40;
+
+impl BasinScenario for RabbitScenario {
+    type Grid = RabbitGrid;
+    const GRID_AXES: &'static [&'static str] = &["NPSI", "NDPSI", "NTHETA"];
+    const DEFAULT_GRID: &'static str = "5x5x11";
+    const CSV_AXES: &'static [&'static str] = &[
+        "dpsi_offset_rad",
+        "dpsidot_offset_rad_per_s",
+        "thetadot_minus_rad_per_s",
+    ];
+
+    fn basin_grid(&self, dims: &[usize], max_steps: usize) -> Result<RabbitGrid, ScenarioError> {
+        Ok(RabbitGrid {
+            dims: [dims[0], dims[1], dims[2]],
+            dpsi_offset: [-0.1, 0.1],
+            dpsidot_offset: [-0.5, 0.5],
+            thetadot_minus: [-3.0, -0.5],
+            max_steps,
+            tolerance: 1e-3,
+        })
+    }
+
+    fn basin_coordinates(&self, grid: &RabbitGrid, index: usize) -> Vec<f64> {
+        grid.point(index).to_vec()
+    }
+
+    fn basin_start(
+        p: &Prepared<Self>,
+        grid: &RabbitGrid,
+        index: usize,
+    ) -> Result<(RabbitState, RabbitState), ScenarioError> {
+        let [dpsi, dpsidot, thetadot] = grid.point(index);
+        let controller = p.controller();
+        // eq. 30's `p(θ̇)`, through the controller.
+        let on_z =
+            controller
+                .zero_dynamics_point(thetadot)
+                .ok_or(ScenarioError::NoZeroDynamics {
+                    controller: controller.name(),
+                })?;
+        let mut x = on_z;
+        // x = [δ̇1, δ̇2, κ̇1, κ̇2, ψ̇, δ1, δ2, κ1, κ2, ψ]: the torso alone moves.
+        for (i, d) in [(0, -dpsidot), (1, -dpsidot), (4, dpsidot)] {
+            x[i] += d;
+        }
+        for (i, d) in [(5, -dpsi), (6, -dpsi), (9, dpsi)] {
+            x[i] += d;
+        }
+        Ok((x, on_z))
+    }
+
+    /// `θ̇⁻*`: the true-state loop walked from the gait's fixed point.
+    fn basin_cycle(&self) -> Result<Option<f64>, ScenarioError> {
+        let p = self.prepare(FeedbackPath::TrueState)?;
+        let fixed = p.derived.zero_dynamics.pre_impact_state(&p.derived.orbit);
+        let mut lp = p.closed_loop();
+        Ok(crate::analysis::cycle_rate(&mut lp, &fixed, CYCLE_STEPS))
+    }
+}
