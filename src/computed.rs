@@ -12,7 +12,7 @@ use biped_core::analysis::poincare::{self, LambdaMap, ReturnMap};
 use biped_core::analysis::{self, Determinants};
 use biped_core::observer::Discretization;
 use biped_core::prepared::RobotScenario;
-use biped_core::robots::three_link::basin::PaperGrid;
+use biped_core::robots::three_link::analysis::PaperGrid;
 use biped_core::scenario::{FeedbackKind, Scenario};
 use biped_core::simulate::{Outcome, Recorder, RunSummary, Sample, SimHooks, StepRecord};
 use indicatif::ProgressBar;

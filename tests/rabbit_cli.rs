@@ -127,17 +127,10 @@ fn simulate_walks_rabbit_60_steps_and_reports_its_gait() {
 #[test]
 fn rabbit_refuses_an_observer_it_lacks_and_bad_settings_by_name() {
     let dir = tempfile::tempdir().unwrap();
-    // λ runs RABBIT's loop on the true state only (its grid starts on the zero dynamics). The
-    // basin takes an estimator, as on the three-link robot (issue 22; tests/basin.rs), and so
-    // does `return-map`: the
-    // estimation error joins the map's coordinates (19 of them with the EKF; about 3 minutes,
-    // so not run here: spectral radius 0.620918, the zero dynamics' δ², the error's
-    // eigenvalues below 1.1e-4).
-    refused(
-        dir.path(),
-        &["poincare", "--scenario", "rabbit", "--observer", "ekf"],
-        &["--observer `ekf`", "on the true state only"],
-    );
+    // λ, the basin and `return-map` take an estimator, as on the three-link robot (issue 22;
+    // tests/basin.rs). In the return map the estimation error joins the map's coordinates (19
+    // of them with the EKF; about 3 minutes, so not run here: spectral radius 0.620918, the
+    // zero dynamics' δ², the error's eigenvalues below 1.1e-4).
     // A three-link observer RABBIT has no version of.
     refused(
         dir.path(),
@@ -191,11 +184,6 @@ fn rabbit_refuses_an_observer_it_lacks_and_bad_settings_by_name() {
         dir.path(),
         &["simulate", "--scenario", "rabbit", "--model-error", "1.5"],
         &["plant.model_error", "must be in [0, 1)"],
-    );
-    refused(
-        dir.path(),
-        &["poincare", "--scenario", "rabbit", "--psi-error", "0.1"],
-        &["--psi-error", "on the true state only"],
     );
     refused(
         dir.path(),
@@ -317,7 +305,7 @@ fn return_map_poincare_and_basin_run_on_rabbit() {
             "--json",
         ],
     );
-    assert_eq!(p["robot"], "rabbit");
+    assert_eq!(p["feedback"], "true-state");
     assert!(f(&p["fixed_point_difference"]) < 5e-5, "{p}");
     assert!(f(&p["slope_difference"]) < 2e-3, "{p}");
     assert!((f(&p["zero_dynamics"]["slope"]) - 0.6207).abs() < 1e-3);

@@ -29,7 +29,7 @@ struct ThreeLinkReport<'a> {
     fingerprint: Option<String>,
 }
 
-/// The compass gait's document (`src/commands/compass.rs`, `Report`).
+/// The compass gait's document (`src/robots/compass_gait.rs`, `Report`).
 #[derive(Serialize)]
 struct CompassReport<'a> {
     scenario: &'a str,
@@ -39,7 +39,7 @@ struct CompassReport<'a> {
     outcome_detail: &'a Outcome,
     steps_completed: usize,
     steps: &'a [biped_core::simulate::StepRecord<biped_core::robots::compass_gait::CompassState>],
-    limit_cycle: Option<biped::commands::compass::Cycle>,
+    limit_cycle: Option<biped::robots::compass_gait::Cycle>,
     final_state: Vec<f64>,
     fingerprint: String,
 }
@@ -492,14 +492,14 @@ const RABBIT_STATE: [&str; 10] = [
     "psi_rad",
 ];
 
-/// `simulate` on RABBIT: the CLI's loop and report (`biped::commands::rabbit`), the samples
+/// `simulate` on RABBIT: the CLI's loop and report (`biped::robots::rabbit`), the samples
 /// kept in memory for the arrays.
 fn rabbit_run(
     py: Python<'_>,
     sc: &biped_core::scenario::RabbitScenario,
     a: &biped::cli::SimulateArgs,
 ) -> PyResult<Run> {
-    use biped::commands::rabbit;
+    use biped::robots::rabbit;
     let (steps, record_every) = (a.steps, a.record_every);
     let done = py
         .detach(|| {
@@ -553,7 +553,7 @@ fn compass_run(
     sc: &biped_core::scenario::CompassGaitScenario,
     a: &biped::cli::SimulateArgs,
 ) -> PyResult<Run> {
-    use biped::commands::compass;
+    use biped::robots::compass_gait;
     let (steps, record_every) = (a.steps, a.record_every);
     let done = py
         .detach(|| {
@@ -603,7 +603,7 @@ fn compass_run(
         &COMPASS_STATE,
         0,
         json,
-        biped::commands::compass::FEEDBACK.to_string(),
+        biped::robots::compass_gait::FEEDBACK.to_string(),
         &steps_json,
         &outcome,
         &limit_cycle,

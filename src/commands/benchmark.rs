@@ -264,7 +264,7 @@ pub fn run(a: &BenchmarkArgs) -> Result<()> {
                 )));
             }
         }
-        biped_core::scenario::AnyScenario::Rabbit(sc) => return super::rabbit::benchmark(&sc, a),
+        biped_core::scenario::AnyScenario::Rabbit(sc) => return rabbit_benchmark(&sc, a),
         biped_core::scenario::AnyScenario::CompassGait(sc) => {
             return Err(crate::bad_input(format!(
                 "scenario `{}`: the compass gait is passive: it has no estimator to rank",
@@ -438,4 +438,112 @@ pub fn merge(a: &MergeArgs) -> Result<()> {
     write(&a.out, &m, &out)?;
     crate::outln!("merged {} benchmark shards: {n} runs", a.dirs.len())?;
     print_cells(&out.cells)
+}
+
+/// `biped benchmark --scenario rabbit` (or a RABBIT scenario file): the sensor matrix of
+/// [`biped_core::observer::rabbit::benchmark`] on that scenario (`--quick`: one seed on
+/// the nominal plant, 20 steps), as a table, JSON, or `rabbit-benchmark.csv` and `.json` in
+/// `--out`. Not sharded or checkpointed (minutes, not hours).
+fn rabbit_benchmark(
+    sc: &biped_core::scenario::RabbitScenario,
+    a: &crate::cli::BenchmarkArgs,
+) -> Result<()> {
+    use biped_core::observer::rabbit::benchmark::{RabbitMatrix, run_matrix};
+    if a.shard.is_some() || a.resume {
+        return Err(crate::bad_input(
+            "--shard, --resume: RABBIT's benchmark is not sharded or checkpointed (it takes minutes); drop them",
+        ));
+    }
+    let m = if a.quick {
+        RabbitMatrix::nominal(20)
+    } else {
+        RabbitMatrix::full()
+    };
+    let started = std::time::Instant::now();
+    let cells = run_matrix(sc, &m).map_err(|e| anyhow::anyhow!("RABBIT's benchmark: {e}"))?;
+    super::report_rate("benchmark", m.runs(), started.elapsed());
+    let prov = crate::robots::rabbit::provenance(
+        "benchmark",
+        biped_core::scenario::RabbitFeedback::TrueState,
+        &serde_json::json!({"robot": "rabbit", "quick": a.quick}),
+        sc,
+    )?;
+    let out = serde_json::json!({
+        "robot": "rabbit",
+        "matrix": &m,
+        "cells": &cells,
+        "fingerprint": prov.fingerprint,
+        "run": prov.run,
+    });
+    if let Some(dir) = &a.out {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", dir.display()))?;
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.write_record([
+            "estimator",
+            "grade",
+            "friction_N_m",
+            "model_error",
+            "walks",
+            "seeds",
+            "median_steps",
+            "rms_psi_error_rad",
+            "max_cycle_offset_rad_per_s",
+            "outcome",
+        ])?;
+        for c in &cells {
+            w.write_record([
+                c.estimator.to_string(),
+                c.grade.to_string(),
+                fmt_num(c.friction),
+                fmt_num(c.model_error),
+                c.walks.to_string(),
+                c.seeds.to_string(),
+                fmt_num(c.median_steps),
+                c.rms_psi_error.map(fmt_num).unwrap_or_default(),
+                c.max_cycle_offset.map(fmt_num).unwrap_or_default(),
+                c.first_failure.clone().unwrap_or_default(),
+            ])?;
+        }
+        write_atomic(&dir.join("rabbit-benchmark.csv"), &w.into_inner()?)?;
+        write_json(&dir.join("rabbit-benchmark.json"), &out)?;
+    }
+    if a.json {
+        crate::outln!("{}", serde_json::to_string(&out)?)?;
+        return Ok(());
+    }
+    crate::outln!(
+        "RABBIT's estimators: {} runs ({} seeds, {} steps at {} Hz, contact guard, from IV.2.1's error)",
+        m.runs(),
+        m.seeds,
+        m.steps,
+        m.sample_rate
+    )?;
+    crate::outln!(
+        "{:<13} {:<16} {:>8} {:>6} {:>6} {:>7} {:>10} {:>10}",
+        "estimator",
+        "sensor",
+        "friction",
+        "error",
+        "walks",
+        "median",
+        "rms e_psi",
+        "offset"
+    )?;
+    for c in &cells {
+        let e = |v: Option<f64>| v.map(|v| format!("{v:.1e}")).unwrap_or_else(|| "-".into());
+        crate::outln!(
+            "{:<13} {:<16} {:>8} {:>5}% {:>4}/{} {:>7} {:>10} {:>10}",
+            c.estimator,
+            c.grade,
+            c.friction,
+            c.model_error * 100.0,
+            c.walks,
+            c.seeds,
+            c.median_steps,
+            e(c.rms_psi_error),
+            e(c.max_cycle_offset)
+        )?;
+    }
+    Ok(())
 }

@@ -3,12 +3,10 @@
 pub mod basin;
 mod bench;
 pub mod benchmark;
-pub mod compass;
 pub mod gait;
 pub mod inspect;
 pub mod observability;
 pub mod poincare;
-pub mod rabbit;
 mod reproduce;
 pub mod return_map;
 mod simulate;

@@ -1,13 +1,16 @@
-//! `biped poincare` and `biped return-map` (section IV.2.2).
+//! `biped poincare` (section IV.2.2): λ of any robot whose controller has zero dynamics, the
+//! estimate started on them and the real state off it by the orientation errors
+//! ([`LambdaScenario`]); checkpointed and resumed as the basin is.
 
 use crate::checkpoint::{Checkpoint, Header};
 use crate::cli::PoincareArgs;
 use crate::config;
 use crate::fingerprint::{Provenance, RunRecord};
 use crate::output::{upgrade_csv_header, write_csv, write_json};
+use crate::robots::{CliRobot, Visitor, ZeroDynamicsLambda};
 use anyhow::Result;
-use biped_core::analysis::poincare::{self, LambdaMap, LambdaPoint};
-use biped_core::scenario::{FeedbackKind, Scenario};
+use biped_core::analysis::poincare::{self, LambdaMap, LambdaPoint, LambdaScenario};
+use biped_core::prepared::Prepared;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -39,7 +42,7 @@ pub struct LambdaOptions {
 }
 
 /// Checks the λ options and fills in the scenario's errors.
-pub fn options(sc: &Scenario, a: &PoincareArgs) -> Result<LambdaOptions> {
+pub fn options<S: LambdaScenario>(sc: &S, a: &PoincareArgs) -> Result<LambdaOptions> {
     let (from, to) = (finite("from", a.from)?, finite("to", a.to)?);
     if from >= to {
         return Err(crate::bad_input(format!(
@@ -57,7 +60,7 @@ pub fn options(sc: &Scenario, a: &PoincareArgs) -> Result<LambdaOptions> {
             a.points
         )));
     }
-    let (ep, ed) = poincare::scenario_errors(sc);
+    let (ep, ed) = sc.default_orientation_errors();
     Ok(LambdaOptions {
         from,
         to,
@@ -79,6 +82,16 @@ pub struct PoincareOutput {
     /// The map.
     #[serde(flatten)]
     pub map: LambdaMap,
+    /// λ of the gait's own zero dynamics, where the robot has one to compare with
+    /// ([`CliRobot::zero_dynamics_lambda`]: RABBIT's hybrid zero dynamics).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zero_dynamics: Option<ZeroDynamicsLambda>,
+    /// `|fixed point - zero dynamics' fixed point|` (rad/s), if both were found.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fixed_point_difference: Option<f64>,
+    /// `|slope - δ²|`, if both were found.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slope_difference: Option<f64>,
     /// The fingerprint of `run`.
     pub fingerprint: String,
     /// What determined the map: command, options, feedback, the scenario as run, version.
@@ -96,15 +109,15 @@ fn round_trips(p: &LambdaPoint) -> bool {
 
 /// λ on the grid points that `done` lacks, appended to `checkpoint` as they complete, then the
 /// map of all of them.
-fn sweep(
-    sc: &Scenario,
-    kind: FeedbackKind,
+fn sweep<S: CliRobot>(
+    p: &Prepared<S>,
     o: &LambdaOptions,
     mut done: BTreeMap<usize, LambdaPoint>,
     checkpoint: Option<&Checkpoint>,
 ) -> Result<LambdaMap> {
     let todo: Vec<usize> = (0..o.points).filter(|i| !done.contains_key(i)).collect();
     let errors = (o.psi_error, o.dpsi_error);
+    let offset = S::orientation_offset(errors);
     let on_point = |i: usize, p: &LambdaPoint| {
         if let Some(c) = checkpoint
             && round_trips(p)
@@ -112,13 +125,19 @@ fn sweep(
             c.append(i, p);
         }
     };
+    let make = || p.closed_loop();
     let started = std::time::Instant::now();
     let new =
-        poincare::lambda_points(sc, kind, (o.from, o.to, o.points), errors, &todo, &on_point)?;
+        poincare::lambda_points_with(&make, (o.from, o.to, o.points), &offset, &todo, &on_point);
     super::report_rate("poincare", todo.len(), started.elapsed());
     done.extend(todo.into_iter().zip(new));
     let pts = done.into_values().collect();
-    Ok(poincare::lambda_map_of_points(sc, kind, pts, errors)?)
+    Ok(poincare::lambda_map_of_points_with(
+        &make,
+        pts,
+        &offset,
+        [errors.0, errors.1],
+    ))
 }
 
 /// `--resume` in a directory without a checkpoint: its result if `poincare.json` is already
@@ -153,18 +172,33 @@ const LEGACY_HEADER: &str = "thetadot1_initial,thetadot1,lambda";
 
 /// `biped poincare`.
 pub fn run(a: &PoincareArgs) -> Result<()> {
-    let mut sc = match config::load_any(&a.scenario)? {
-        config::AnyScenario::Rabbit(sc) => return super::rabbit::poincare(&sc, a),
-        _ => config::load_three_link(&a.scenario, "poincare")?,
-    };
-    let kind = config::apply(&mut sc, &a.run)?;
-    let o = options(&sc, a)?;
-    let prov = Provenance::of(RunRecord::new(
-        "poincare",
-        config::feedback_name(kind),
-        &o,
-        &sc,
-    )?);
+    crate::robots::visit(config::load_any(&a.scenario)?, Lambda(a))
+}
+
+struct Lambda<'a>(&'a PoincareArgs);
+
+impl Visitor for Lambda<'_> {
+    type Output = Result<()>;
+    fn visit<S: CliRobot>(self, sc: S) -> Result<()> {
+        run_on(&sc, self.0)
+    }
+}
+
+fn run_on<S: CliRobot>(sc: &S, a: &PoincareArgs) -> Result<()> {
+    let p = crate::robots::prepare(sc, &a.run)?;
+    // λ starts on the controller's zero dynamics (eq. 30): a controller without them is
+    // refused before the sweep, not reported as a grid of undefined points.
+    let controller = p.controller();
+    if controller.zero_dynamics_point(a.from).is_none() {
+        return Err(crate::bad_input(format!(
+            "scenario `{}`: `poincare` starts on the controller's zero-dynamics manifold (eq. 30), and the controller `{}` defines none (`return-map` and `basin` need none)",
+            p.scenario.name(),
+            controller.name(),
+        )));
+    }
+    let o = options(&p.scenario, a)?;
+    let feedback = S::feedback_label(p.feedback);
+    let prov = Provenance::of(RunRecord::new("poincare", feedback, &o, &p.scenario)?);
     let header = Header::new("poincare", [1, 1], 0..o.points, &prov);
     let (checkpoint, done) = match &a.out {
         Some(dir) => {
@@ -184,10 +218,16 @@ pub fn run(a: &PoincareArgs) -> Result<()> {
         }
         None => (None, BTreeMap::new()),
     };
-    let m = sweep(&sc, kind, &o, done, checkpoint.as_ref())?;
+    let m = sweep(&p, &o, done, checkpoint.as_ref())?;
+    let zero_dynamics = S::zero_dynamics_lambda(&p);
     let out = PoincareOutput {
-        scenario: sc.name.clone(),
-        feedback: config::feedback_name(kind).to_string(),
+        scenario: p.scenario.name().to_string(),
+        feedback: feedback.to_string(),
+        fixed_point_difference: zero_dynamics
+            .zip(m.fixed_point)
+            .map(|(z, x)| (x - z.fixed_point).abs()),
+        slope_difference: zero_dynamics.zip(m.slope).map(|(z, s)| (s - z.slope).abs()),
+        zero_dynamics,
         map: m,
         fingerprint: prov.fingerprint,
         run: prov.run,
@@ -228,6 +268,13 @@ fn report(a: &PoincareArgs, out: &PoincareOutput) -> Result<()> {
                 if s.abs() < 1.0 { "stable" } else { "unstable" }
             )?,
             _ => crate::outln!("no fixed point bracketed on the grid")?,
+        }
+        if let Some(z) = out.zero_dynamics {
+            crate::outln!(
+                "zero dynamics: fixed point {:.8} rad/s, slope delta^2 = {:.6}",
+                z.fixed_point,
+                z.slope
+            )?;
         }
         for p in &m.points {
             match (&p.thetadot1, &p.lambda, &p.reason) {

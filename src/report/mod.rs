@@ -129,7 +129,7 @@ pub struct LambdaSummary {
 #[derive(Debug, Serialize)]
 pub struct BasinSummary {
     /// Grid.
-    pub grid: biped_core::robots::three_link::basin::PaperGrid,
+    pub grid: biped_core::robots::three_link::analysis::PaperGrid,
     /// `θ̇1*` (rad/s).
     pub cycle_thetadot1: f64,
     /// Points.

@@ -3,7 +3,7 @@
 //! numbers its outputs differ by. The commands are generic over it; [`visit`] is the one
 //! place that tells the robots apart.
 
-mod compass_gait;
+pub mod compass_gait;
 pub mod rabbit;
 mod three_link;
 
@@ -11,6 +11,7 @@ use crate::cli::{LoopArgs, SimulateArgs};
 use crate::record::Steps;
 use anyhow::Result;
 use biped_core::analysis::basin::BasinScenario;
+use biped_core::analysis::poincare::LambdaScenario;
 use biped_core::observer::registry::FeedbackPath;
 use biped_core::prepared::{Prepared, RobotScenario};
 use biped_core::robots::Robot;
@@ -22,8 +23,17 @@ pub type StateOf<S> = <<S as RobotScenario>::Robot as Robot>::State;
 /// The torques (and measured joints) of robot `S`.
 pub type TorqueOf<S> = <<S as RobotScenario>::Robot as Robot>::Torque;
 
+/// λ of a gait's hybrid zero dynamics: what the closed loop's λ is compared with.
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize, PartialEq)]
+pub struct ZeroDynamicsLambda {
+    /// The fixed point `θ̇⁻*` (rad/s).
+    pub fixed_point: f64,
+    /// The slope `δ²` at it.
+    pub slope: f64,
+}
+
 /// A robot as the command line runs it.
-pub trait CliRobot: BasinScenario {
+pub trait CliRobot: BasinScenario + LambdaScenario {
     /// Steps walked on the true state from the scenario's initial state before a return map
     /// starts from the last pre-impact state.
     const RETURN_MAP_WARMUP: usize = biped_core::analysis::poincare::RETURN_MAP_WARMUP;
@@ -35,6 +45,12 @@ pub trait CliRobot: BasinScenario {
     /// The feedback path as outputs name it.
     fn feedback_label(feedback: FeedbackPath<Self::Estimators>) -> &'static str {
         feedback.name()
+    }
+
+    /// λ of the gait's own zero dynamics, which `poincare` reports beside the closed loop's
+    /// (RABBIT's hybrid zero dynamics); `None` where the robot has no such reference.
+    fn zero_dynamics_lambda(_p: &Prepared<Self>) -> Option<ZeroDynamicsLambda> {
+        None
     }
 
     /// The line `return-map` prints before the map, if any.

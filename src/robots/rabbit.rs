@@ -1,19 +1,117 @@
 //! RABBIT, the five-link biped, on the command line: how the loop options apply to its
-//! scenario, its trajectory's columns and its run's report.
+//! scenario, its trajectory's columns, its run's report and its zero dynamics' λ.
 
 use super::CliRobot;
+use crate::cli::FeedbackArg;
 use crate::cli::{LoopArgs, SimulateArgs};
-use crate::commands::rabbit::{OrbitReference, orbit_reference};
+use crate::fingerprint::{Provenance, RunRecord};
 use crate::output::{print_json, write_json};
 use crate::record::Steps;
 use anyhow::Result;
-use biped_core::prepared::Prepared;
+use biped_core::prepared::{Prepared, RobotScenario};
 use biped_core::robots::Robot;
 use biped_core::robots::rabbit::{Rabbit, RabbitState, STATE_NAMES};
-use biped_core::scenario::{RabbitFeedback, RabbitScenario};
+use biped_core::scenario::{RabbitDerived, RabbitFeedback, RabbitScenario};
 use biped_core::simulate::{LimitCycle, Outcome, RunSummary, Sample, StepRecord};
 use nalgebra::Vector4;
 use serde::Serialize;
+
+/// Applies the loop options to RABBIT's scenario: friction in the four actuated joints, the
+/// sensor, the sample rate, the guard and its tolerance as for the three-link biped
+/// ([`crate::config::apply_simulation`]); the feedback path, an estimator of
+/// [`biped_core::scenario::RABBIT_OBSERVERS`] or the true state, with the sensor's options
+/// refused by name when no observer reads them; the three-link observers' own options and a
+/// plant's model error are refused.
+pub fn apply(sc: &RabbitScenario, a: &LoopArgs) -> Result<(RabbitScenario, RabbitFeedback)> {
+    if a.singularity.is_some() || a.discretization.is_some() {
+        return Err(crate::bad_input(
+            "--singularity, --discretization: options of the three-link observers; RABBIT's are set in the scenario's [observer.*] tables",
+        ));
+    }
+    if a.feedback == Some(FeedbackArg::Estimate) && a.observer.is_none() {
+        return Err(crate::bad_input(format!(
+            "--feedback estimate: scenario `{}` names no estimator; choose one with --observer ({})",
+            sc.name,
+            <biped_core::scenario::RabbitObserverSettings as biped_core::observer::registry::EstimatorSettings>::names().join(", ")
+        )));
+    }
+    let mut sc = sc.clone();
+    if let Some(f) = a.model_error {
+        sc.plant.model_error = f;
+    }
+    let feedback = crate::config::feedback_of(a, RabbitFeedback::TrueState)?;
+    if feedback == RabbitFeedback::TrueState {
+        // The seed also draws the plant's model error, which the true state does feel.
+        crate::config::refuse_sensor_options(a, sc.plant.model_error != 0.0)?;
+    }
+    crate::config::apply_simulation(&mut sc.simulation, a)?;
+    crate::config::validate_rabbit(&sc, &format!("scenario `{}`", sc.name))?;
+    if sc.gait.is_none() {
+        return Err(crate::bad_input(format!(
+            "scenario `{}`: [gait] is missing: RABBIT's feedback holds a gait's virtual constraints (`biped gait --scenario rabbit` finds one)",
+            sc.name
+        )));
+    }
+    Ok((sc, feedback))
+}
+
+/// The scenario prepared for a run on `fb` ([`RobotScenario::prepare`]), or the reason it
+/// cannot run (bad input).
+pub fn prepared(sc: &RabbitScenario, fb: RabbitFeedback) -> Result<Prepared<RabbitScenario>> {
+    sc.prepare(fb)
+        .map_err(|e| crate::bad_input(format!("scenario `{}`: {e}", sc.name)))
+}
+
+/// The periodic orbit of the gait's hybrid zero dynamics, the reference the loop is compared
+/// with.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct OrbitReference {
+    /// Step duration (s).
+    pub period_s: f64,
+    /// Step length (m).
+    pub step_length_m: f64,
+    /// Mean speed (m/s).
+    pub speed_m_per_s: f64,
+    /// The virtual stance leg's rate before impact (rad/s).
+    pub thetadot_minus_rad_per_s: f64,
+    /// The restricted Poincaré map's slope `δ²`.
+    pub slope: f64,
+}
+
+pub(crate) fn orbit_reference(p: &Prepared<RabbitScenario>) -> OrbitReference {
+    let RabbitDerived {
+        zero_dynamics: zd,
+        orbit,
+        ..
+    } = &p.derived;
+    OrbitReference {
+        period_s: orbit.period,
+        step_length_m: orbit.step_length,
+        speed_m_per_s: orbit.speed,
+        thetadot_minus_rad_per_s: p.model.stance_leg_rate(&zd.pre_impact_state(orbit)),
+        slope: orbit.slope,
+    }
+}
+
+pub(crate) fn provenance(
+    command: &str,
+    fb: RabbitFeedback,
+    options: &impl Serialize,
+    sc: &RabbitScenario,
+) -> Result<Provenance> {
+    Ok(Provenance::of(RunRecord::new(
+        command,
+        fb.name(),
+        options,
+        sc,
+    )?))
+}
+
+/// Applies the loop options and prepares the run (every refusal a bad input).
+pub fn prepare(sc: &RabbitScenario, a: &LoopArgs) -> Result<Prepared<RabbitScenario>> {
+    let (scenario, feedback) = apply(sc, a)?;
+    prepared(&scenario, feedback)
+}
 
 /// One step's gait: period, step length, speed.
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -148,7 +246,7 @@ pub fn report<'a, T: Serialize>(
         zero_dynamics_orbit: orbit_reference(p),
         initial_state: p.x0.as_slice().to_vec(),
         final_state: summary.final_state.as_slice().to_vec(),
-        fingerprint: crate::commands::rabbit::provenance(
+        fingerprint: provenance(
             "simulate",
             p.feedback,
             &serde_json::json!({"steps": n_steps, "record_every": record_every}),
@@ -160,7 +258,16 @@ pub fn report<'a, T: Serialize>(
 
 impl CliRobot for RabbitScenario {
     fn apply(&self, a: &LoopArgs) -> Result<(Self, RabbitFeedback)> {
-        crate::commands::rabbit::apply(self, a)
+        apply(self, a)
+    }
+
+    /// The hybrid zero dynamics' fixed point `θ̇⁻*` and slope `δ²` of the gait's orbit.
+    fn zero_dynamics_lambda(p: &Prepared<Self>) -> Option<super::ZeroDynamicsLambda> {
+        let r = orbit_reference(p);
+        Some(super::ZeroDynamicsLambda {
+            fixed_point: r.thetadot_minus_rad_per_s,
+            slope: r.slope,
+        })
     }
 
     fn return_map_heading(feedback: RabbitFeedback) -> Option<String> {

@@ -11,7 +11,7 @@ use biped_core::analysis::basin::{GridShape, basin};
 use biped_core::analysis::poincare::{lambda_at, scenario_errors};
 use biped_core::observer::Discretization;
 use biped_core::prepared::RobotScenario;
-use biped_core::robots::three_link::basin::PaperGrid;
+use biped_core::robots::three_link::analysis::PaperGrid;
 use biped_core::scenario::FeedbackKind;
 use biped_core::simulate::{NoHooks, Outcome};
 use common::{scenario_for, settled, with_discretization};

@@ -69,6 +69,17 @@ pub fn scenario_errors(sc: &Scenario) -> (f64, f64) {
     (t[5] - e[5], t[2] - e[2])
 }
 
+/// A robot's scenario whose λ (section IV.2.2) can be computed: the estimate starts at
+/// `p(θ̂̇1)` on the controller's zero-dynamics manifold, the real state off it by errors
+/// `(e_ψ, e_ψ̇)` on the orientation. Implemented in each robot's folder, beside its basin.
+pub trait LambdaScenario: RobotScenario {
+    /// The real state's offset from the estimate for errors `(e_ψ, e_ψ̇)` on the torso's
+    /// absolute angle and rate (the other links' absolute angles and rates unchanged).
+    fn orientation_offset(errors: (f64, f64)) -> <Self::Robot as Robot>::State;
+    /// The errors a `poincare` run uses when none are given.
+    fn default_orientation_errors(&self) -> (f64, f64);
+}
+
 /// The three-link biped's state offset for errors `(e_psi, e_dpsi)` on `ψ` and `ψ̇`.
 pub fn orientation_error(errors: (f64, f64)) -> StateVector {
     StateVector::from_column_slice(&[0.0, 0.0, errors.1, 0.0, 0.0, errors.0])

@@ -33,7 +33,7 @@
 //! The impact ([`CompassGait::impact`]) is Drake's `CollisionDynamics`: rigid, perfectly
 //! inelastic, no slip, the old stance foot released, then the legs are relabelled.
 
-pub mod basin;
+pub mod analysis;
 mod impact;
 mod params;
 mod robot;

@@ -36,7 +36,7 @@
 //! ([`crate::observer::rabbit`], issue 16 item 4); the CLI runs `simulate` on either, and
 //! `return-map`, `poincare` and `basin` on the true state.
 
-pub mod basin;
+pub mod analysis;
 pub mod estimators;
 pub mod gait;
 pub mod hzd;

@@ -7,7 +7,7 @@
 //! `θi = φi + π` the same angle from the downward vertical, so the mirror gait is `θ1 + θ2 = 0`.
 //! The state is ordered as the paper's `x = [q̇ᵀ, qᵀ]ᵀ = [δ̇1, δ̇2, ψ̇, δ1, δ2, ψ]`.
 
-pub mod basin;
+pub mod analysis;
 pub(crate) mod dynamics;
 pub mod ekf;
 pub mod estimators;

@@ -1,9 +1,9 @@
-//! The three-link biped's basin grid: the paper's Fig. 8 (section IV.2.2), over the real `ψ`
+//! The three-link biped's analyses: λ's errors (Fig. 7) and the basin grid, the paper's Fig. 8 (section IV.2.2), over the real `ψ`
 //! and `ψ̇` and the estimated `θ̂̇1(T_I⁰)` just before an initial impact, the estimate at
 //! `p(θ̂̇1)` (eq. 30) on the controller's zero-dynamics manifold `Ŝ ∩ Ẑ`.
 
 use crate::analysis::basin::{BasinScenario, GridShape, axis_value};
-use crate::analysis::poincare::orientation_error;
+use crate::analysis::poincare::{LambdaScenario, orientation_error, scenario_errors};
 use crate::observer::registry::FeedbackPath;
 use crate::prepared::{Prepared, RobotScenario, ScenarioError};
 use crate::robots::three_link::StateVector;
@@ -119,5 +119,15 @@ impl BasinScenario for Scenario {
             &self.initial_true().to_vector(),
             CYCLE_STEPS,
         ))
+    }
+}
+
+impl LambdaScenario for Scenario {
+    fn orientation_offset(errors: (f64, f64)) -> StateVector {
+        orientation_error(errors)
+    }
+    /// The scenario's initial errors (true minus estimated `ψ`, `ψ̇`), as in Fig. 7.
+    fn default_orientation_errors(&self) -> (f64, f64) {
+        scenario_errors(self)
     }
 }

@@ -2,6 +2,7 @@
 //! post-impact angles, around the cycle's own rates (an odd grid has the cycle at its centre).
 
 use crate::analysis::basin::{BasinScenario, GridShape, grid_values};
+use crate::analysis::poincare::LambdaScenario;
 use crate::observer::registry::FeedbackPath;
 use crate::prepared::{Prepared, RobotScenario, ScenarioError};
 use crate::robots::Robot;
@@ -120,5 +121,17 @@ impl BasinScenario for CompassGaitScenario {
 
     fn basin_cycle(&self) -> Result<Option<f64>, ScenarioError> {
         Ok(cycle_of_walk(self)?.map(|(c, _, _)| c.thetadot1_minus))
+    }
+}
+
+/// The passive walker has no controller and so no zero-dynamics manifold to start λ on: the
+/// loop's controller refuses it (`ScenarioError::NoZeroDynamics`) before a sweep starts. It has
+/// no torso either: the offset is zero.
+impl LambdaScenario for CompassGaitScenario {
+    fn orientation_offset(_: (f64, f64)) -> CompassState {
+        CompassState::zeros()
+    }
+    fn default_orientation_errors(&self) -> (f64, f64) {
+        (0.0, 0.0)
     }
 }

@@ -6,6 +6,7 @@
 //! starts on the manifold: with an estimator the grid is over initial orientation errors.
 
 use crate::analysis::basin::{BasinScenario, GridShape, grid_values};
+use crate::analysis::poincare::LambdaScenario;
 use crate::observer::registry::FeedbackPath;
 use crate::prepared::{Prepared, RobotScenario, ScenarioError};
 use crate::robots::rabbit::RabbitState;
@@ -53,6 +54,20 @@ impl GridShape for RabbitGrid {
     }
 }
 
+/// The state offset that turns the torso alone by `Δψ` and its rate by `Δψ̇`, the legs'
+/// absolute angles and rates kept: `ψ + Δψ`, `δi - Δψ` (and the same for the rates) in
+/// `x = [δ̇1, δ̇2, κ̇1, κ̇2, ψ̇, δ1, δ2, κ1, κ2, ψ]`; the knees' relative angles stay.
+pub fn torso_offset((dpsi, dpsidot): (f64, f64)) -> RabbitState {
+    let mut x = RabbitState::zeros();
+    for (i, d) in [(0, -dpsidot), (1, -dpsidot), (4, dpsidot)] {
+        x[i] += d;
+    }
+    for (i, d) in [(5, -dpsi), (6, -dpsi), (9, dpsi)] {
+        x[i] += d;
+    }
+    x
+}
+
 /// Steps walked from the gait's fixed point to find the closed loop's cycle (the loop
 /// contracts by about `δ² ≈ 0.62` a step).
 const CYCLE_STEPS: usize = 40;
@@ -96,15 +111,7 @@ impl BasinScenario for RabbitScenario {
                 .ok_or(ScenarioError::NoZeroDynamics {
                     controller: controller.name(),
                 })?;
-        let mut x = on_z;
-        // x = [δ̇1, δ̇2, κ̇1, κ̇2, ψ̇, δ1, δ2, κ1, κ2, ψ]: the torso alone moves.
-        for (i, d) in [(0, -dpsidot), (1, -dpsidot), (4, dpsidot)] {
-            x[i] += d;
-        }
-        for (i, d) in [(5, -dpsi), (6, -dpsi), (9, dpsi)] {
-            x[i] += d;
-        }
-        Ok((x, on_z))
+        Ok((on_z + torso_offset((dpsi, dpsidot)), on_z))
     }
 
     /// `θ̇⁻*`: the true-state loop walked from the gait's fixed point.
@@ -113,5 +120,15 @@ impl BasinScenario for RabbitScenario {
         let fixed = p.derived.zero_dynamics.pre_impact_state(&p.derived.orbit);
         let mut lp = p.closed_loop();
         Ok(crate::analysis::cycle_rate(&mut lp, &fixed, CYCLE_STEPS))
+    }
+}
+
+impl LambdaScenario for RabbitScenario {
+    fn orientation_offset(errors: (f64, f64)) -> RabbitState {
+        torso_offset(errors)
+    }
+    /// None: RABBIT's λ is compared with its zero dynamics' own, from the manifold.
+    fn default_orientation_errors(&self) -> (f64, f64) {
+        (0.0, 0.0)
     }
 }
