@@ -170,11 +170,7 @@ fn encode<S: OdeState>(r: &StepRecord<S>, out: &mut Vec<u8>) {
     for v in x_minus.as_slice().iter().chain(x_hat_minus.as_slice()) {
         w(v.to_bits());
     }
-    for v in [
-        *thetadot1_hat_minus,
-        *output_norm_at_impact,
-        *max_abs_torque,
-    ] {
+    for v in [*thetadot1_hat_minus, *output_norm_at_impact] {
         w(v.to_bits());
     }
     w(*saturated_samples as u64);
@@ -189,10 +185,14 @@ fn encode<S: OdeState>(r: &StepRecord<S>, out: &mut Vec<u8>) {
         w(v.to_bits());
     }
     w(u64::from(*impact_feasible));
-    for v in [*psi_error_at_impact, *dpsi_error_at_impact] {
-        w(v.to_bits());
-    }
-    for o in [observer_converged_at, controller_converged_at, switched_at] {
+    for o in [
+        max_abs_torque,
+        psi_error_at_impact,
+        dpsi_error_at_impact,
+        observer_converged_at,
+        controller_converged_at,
+        switched_at,
+    ] {
         w(u64::from(o.is_some()));
         w(o.unwrap_or(0.0).to_bits());
     }
@@ -216,13 +216,18 @@ fn decode<S: OdeState>(bytes: &[u8]) -> StepRecord<S> {
     for v in x_hat_minus.as_mut_slice() {
         *v = f64::from_bits(word());
     }
-    let [thetadot1_hat_minus, output_norm_at_impact, max_abs_torque] =
-        [(); 3].map(|()| f64::from_bits(word()));
+    let [thetadot1_hat_minus, output_norm_at_impact] = [(); 2].map(|()| f64::from_bits(word()));
     let saturated_samples = word() as usize;
     let [s, sw, msw, i0, i1, fr] = [(); 6].map(|()| f64::from_bits(word()));
     let impact_feasible = word() != 0;
-    let [psi_error_at_impact, dpsi_error_at_impact] = [(); 2].map(|()| f64::from_bits(word()));
-    let [observer_converged_at, controller_converged_at, switched_at] = [(); 3].map(|()| {
+    let [
+        max_abs_torque,
+        psi_error_at_impact,
+        dpsi_error_at_impact,
+        observer_converged_at,
+        controller_converged_at,
+        switched_at,
+    ] = [(); 6].map(|()| {
         let some = word() != 0;
         let v = f64::from_bits(word());
         some.then_some(v)
@@ -576,7 +581,7 @@ mod tests {
             x_hat_minus: StateVector::from_fn(|j, _| -k * j as f64),
             thetadot1_hat_minus: f64::NAN,
             output_norm_at_impact: f64::INFINITY,
-            max_abs_torque: 1e300,
+            max_abs_torque: Some(1e300),
             saturated_samples: i * 3,
             step_length: 0.41,
             swing_foot_height_at_impact: -0.0,
@@ -584,8 +589,8 @@ mod tests {
             impulse: [k, -k],
             friction_ratio: f64::NEG_INFINITY,
             impact_feasible: i.is_multiple_of(2),
-            psi_error_at_impact: 1e-300,
-            dpsi_error_at_impact: 5e-324,
+            psi_error_at_impact: Some(1e-300),
+            dpsi_error_at_impact: i.is_multiple_of(2).then_some(5e-324),
             observer_converged_at: i.is_multiple_of(3).then_some(0.1 * k),
             controller_converged_at: Some(0.0),
             switched_at: None,
@@ -602,7 +607,8 @@ mod tests {
         let mut v = Vec::new();
         encode(&record(3), &mut v);
         assert_eq!(v.len(), record_bytes::<StateVector>());
-        assert_eq!(v.len(), 8 * (24 + 12));
+        // 15 scalars, six optional values as a flag and a value each, two 6-vectors.
+        assert_eq!(v.len(), 8 * (15 + 2 * 6 + 12));
     }
 
     #[test]

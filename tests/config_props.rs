@@ -298,7 +298,11 @@ impl SimHooks for Steps {
 /// Paths of the numbers that are not finite in a record (serde_json writes NaN and ±inf as
 /// `null`; the only fields allowed to be `null` are the optional times).
 fn non_finite_fields(r: &StepRecord) -> Vec<String> {
-    const OPTIONAL: [&str; 3] = [
+    // `null` where the quantity does not apply (docs/conventions.md, "What does not apply").
+    const OPTIONAL: [&str; 6] = [
+        "max_abs_torque",
+        "psi_error_at_impact",
+        "dpsi_error_at_impact",
         "observer_converged_at",
         "controller_converged_at",
         "switched_at",
@@ -373,6 +377,10 @@ proptest! {
         for r in &steps.0 {
             let bad = non_finite_fields(r);
             prop_assert!(bad.is_empty(), "step {}: non-finite {:?} ({:?})", r.index, bad, summary.outcome);
+            // On the true state there is no estimate: its errors do not apply; the robot is
+            // actuated, so its largest torque does.
+            prop_assert!(r.orientation_errors().is_none() && r.observer_converged_at.is_none());
+            prop_assert!(r.max_abs_torque.is_some_and(f64::is_finite));
             prop_assert!(r.duration > 0.0 && r.duration <= 2.0 + 1e-9, "duration {}", r.duration);
         }
     }

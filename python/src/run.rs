@@ -553,7 +553,7 @@ fn compass_run(
     sc: &biped_core::scenario::CompassGaitScenario,
     a: &biped::cli::SimulateArgs,
 ) -> PyResult<Run> {
-    use biped::robots::compass_gait;
+    use biped::robots::compass_gait as compass;
     let (steps, record_every) = (a.steps, a.record_every);
     let done = py
         .detach(|| {

@@ -61,8 +61,8 @@ impl WalkSummary {
                     Some(r.duration),
                 ]
             }),
-            first_impact_errors: f.map(|r| [r.psi_error_at_impact, r.dpsi_error_at_impact]),
-            last_impact_errors: l.map(|r| [r.psi_error_at_impact, r.dpsi_error_at_impact]),
+            first_impact_errors: f.and_then(|r| r.orientation_errors()).map(|(a, b)| [a, b]),
+            last_impact_errors: l.and_then(|r| r.orientation_errors()).map(|(a, b)| [a, b]),
             last_thetadot1_minus: l.map(|r| r.thetadot1_minus),
             limit_cycle: LimitCycle::detect(&run.steps, claims::CYCLE_TOL),
         }

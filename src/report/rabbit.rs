@@ -87,7 +87,7 @@ fn intro(r: &RabbitComputed) -> String {
         },
         e.steps
             .last()
-            .map(|s| format!(", e_ψ = {:+.1e} rad at the last impact", s.psi_error_at_impact))
+            .map(|s| format!(", e_ψ = {:+.1e} rad at the last impact", s.orientation_errors_or_zero().0))
             .unwrap_or_default(),
         biped_core::scenario::RABBIT_OBSERVERS
             .iter()

@@ -326,7 +326,8 @@ impl CliRobot for RabbitScenario {
                 r.step_length / r.duration,
                 r.thetadot1_minus,
                 r.output_norm_at_impact,
-                r.max_abs_torque
+                // RABBIT is actuated: every step has a largest torque.
+                r.max_abs_torque.unwrap_or(0.0)
             )?;
         }
         if let Some(o) = &report.overall {

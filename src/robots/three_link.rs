@@ -98,14 +98,17 @@ impl CliRobot for Scenario {
         }
         for r in steps.iter() {
             let r = r?;
+            // The estimation errors where an estimator runs (the true state has none).
+            let errors = r
+                .orientation_errors()
+                .map(|(e, de)| format!("  e_psi = {e:+.1e}  e_dpsi = {de:+.1e}"))
+                .unwrap_or_default();
             crate::outln!(
-                "step {:3}  T = {:.4} s  thetadot1- = {:+.8} rad/s  |v| = {:.1e}  e_psi = {:+.1e}  e_dpsi = {:+.1e}",
+                "step {:3}  T = {:.4} s  thetadot1- = {:+.8} rad/s  |v| = {:.1e}{errors}",
                 r.index,
                 r.duration,
                 r.thetadot1_minus,
                 r.output_norm_at_impact,
-                r.psi_error_at_impact,
-                r.dpsi_error_at_impact
             )?;
         }
         match report.limit_cycle {

@@ -123,7 +123,7 @@ fn main() {
                 steps.push(s.steps_completed);
                 if s.steps_completed == STEPS {
                     let last = rec.steps.last().expect("steps");
-                    psi.push(last.psi_error_at_impact.abs());
+                    psi.push(last.orientation_errors_or_zero().0.abs());
                     if let Some(r) = ref_rec.steps.last() {
                         offsets.push((last.thetadot1_minus - r.thetadot1_minus).abs());
                     }

@@ -53,7 +53,8 @@ fn main() {
                 k.name(),
                 s.outcome.name(),
                 s.steps_completed,
-                last.map(|r| format!("{:+.2e}", r.psi_error_at_impact))
+                last.and_then(|r| r.psi_error_at_impact)
+                    .map(|e| format!("{e:+.2e}"))
                     .unwrap_or("-".into()),
                 last.map(|r| format!("{:.5}", r.thetadot1_minus))
                     .unwrap_or("-".into()),

@@ -122,12 +122,9 @@ fn main() {
                 r.duration
             )
         });
-        let e1 = first.map_or("-".into(), |r| {
-            format!(
-                "{:+.1e}, {:+.1e}",
-                r.psi_error_at_impact, r.dpsi_error_at_impact
-            )
-        });
+        let e1 = first
+            .and_then(|r| r.orientation_errors())
+            .map_or("-".into(), |(e, de)| format!("{e:+.1e}, {de:+.1e}"));
         let rms = rms.map_or("-".into(), |(p, _)| format!("{p:.1e}"));
         println!(
             "| {} | {theta} | {outcome} | {t_o} | {e1} | {rms} |",

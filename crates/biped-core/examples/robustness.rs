@@ -116,9 +116,11 @@ fn main() {
                 "| {} | {n:e} | {v:e} | {o} | {} | {} | {} | {} |",
                 name(k),
                 h.steps.len(),
-                last.map(|r| format!("{:+.1e}", r.psi_error_at_impact))
+                last.and_then(|r| r.psi_error_at_impact)
+                    .map(|e| format!("{e:+.1e}"))
                     .unwrap_or("-".into()),
-                last.map(|r| format!("{:+.1e}", r.dpsi_error_at_impact))
+                last.and_then(|r| r.dpsi_error_at_impact)
+                    .map(|e| format!("{e:+.1e}"))
                     .unwrap_or("-".into()),
                 last.map(|r| format!("{:.5}", r.thetadot1_minus))
                     .unwrap_or("-".into()),
@@ -149,9 +151,11 @@ fn main() {
                 name(k),
                 std::f64::consts::TAU / (c as f64 * 50.0),
                 h.steps.len(),
-                last.map(|r| format!("{:+.1e}", r.psi_error_at_impact))
+                last.and_then(|r| r.psi_error_at_impact)
+                    .map(|e| format!("{e:+.1e}"))
                     .unwrap_or("-".into()),
-                last.map(|r| format!("{:+.1e}", r.dpsi_error_at_impact))
+                last.and_then(|r| r.dpsi_error_at_impact)
+                    .map(|e| format!("{e:+.1e}"))
                     .unwrap_or("-".into()),
             )
         })
@@ -185,9 +189,11 @@ fn main() {
                 "| {} | {f} | {o} | {} | {} | {} | {} | {} |",
                 k.name(),
                 h.steps.len(),
-                last.map(|r| format!("{:+.2e}", r.psi_error_at_impact))
+                last.and_then(|r| r.psi_error_at_impact)
+                    .map(|e| format!("{e:+.2e}"))
                     .unwrap_or("-".into()),
-                last.map(|r| format!("{:+.2e}", r.dpsi_error_at_impact))
+                last.and_then(|r| r.dpsi_error_at_impact)
+                    .map(|e| format!("{e:+.2e}"))
                     .unwrap_or("-".into()),
                 last.map(|r| format!("{:.5}", r.thetadot1_minus))
                     .unwrap_or("-".into()),

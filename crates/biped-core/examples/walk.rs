@@ -30,7 +30,7 @@ fn main() {
     let el = t0.elapsed();
     for r in &rec.steps {
         println!(
-            "{:3} T={:.4} td1-={:+.8} |v|={:.1e} sat={:4} L={:.4} e_psi={:+.1e} e_dpsi={:+.1e} To={:?} Tc={:?} sw={:?}",
+            "{:3} T={:.4} td1-={:+.8} |v|={:.1e} sat={:4} L={:.4} e_psi={:?} e_dpsi={:?} To={:?} Tc={:?} sw={:?}",
             r.index,
             r.duration,
             r.thetadot1_minus,

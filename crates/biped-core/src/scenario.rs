@@ -343,35 +343,7 @@ impl Scenario {
 
     /// The plant's parameters: `model` with `[plant]` applied ([`Plant::params`]).
     pub fn plant_params(&self) -> Result<BipedParams, ScenarioError> {
-        let p = self
-            .plant
-            .params(&self.model, self.simulation.sensor.seed)
-            .map_err(|e| match e {
-                // Name the table: a bad plant parameter is not a bad model parameter.
-                ModelError::InvalidParameter {
-                    field,
-                    value,
-                    reason,
-                } if !field.starts_with("plant") => ModelError::InvalidParameter {
-                    field,
-                    value,
-                    reason: format!("{reason} (in the plant)"),
-                },
-                e => e,
-            })?;
-        p.validate().map_err(|e| match e {
-            ModelError::InvalidParameter {
-                field,
-                value,
-                reason,
-            } => ModelError::InvalidParameter {
-                field,
-                value,
-                reason: format!("{reason} (in the plant: [model] with [plant] applied)"),
-            },
-            e => e,
-        })?;
-        Ok(p)
+        plant_params(&self.plant, &self.model, self.simulation.sensor.seed)
     }
 
     /// The physical robot: the plant's parameters walking this scenario's gait (the guard is
@@ -490,7 +462,19 @@ fn plant_params<P: ModelErrorParams>(
     model: &P,
     seed: u64,
 ) -> Result<P, ScenarioError> {
-    let p = plant.params(model, seed)?;
+    let p = plant.params(model, seed).map_err(|e| match e {
+        // Name the table: a bad plant parameter is not a bad model parameter.
+        ModelError::InvalidParameter {
+            field,
+            value,
+            reason,
+        } if !field.starts_with("plant") => ModelError::InvalidParameter {
+            field,
+            value,
+            reason: format!("{reason} (in the plant)"),
+        },
+        e => e,
+    })?;
     p.validate_params().map_err(|e| match e {
         ModelError::InvalidParameter {
             field,

@@ -130,7 +130,7 @@ fn regression_thirty_degree_steps_with_observer_1_fail_physically() {
     }
     for r in &rec.steps {
         assert!(
-            r.psi_error_at_impact.abs() < 1e-9,
+            r.psi_error_at_impact.unwrap().abs() < 1e-9,
             "the estimate stays exact"
         );
     }
@@ -156,6 +156,6 @@ fn a_state_written_2pi_away_walks_the_same_gait() {
     for (x, y) in a.iter().zip(&b) {
         assert!((x.duration - y.duration).abs() < 1e-9);
         assert!((x.thetadot1_minus - y.thetadot1_minus).abs() < 1e-9);
-        assert!((x.psi_error_at_impact - y.psi_error_at_impact).abs() < 1e-9);
+        assert!((x.psi_error_at_impact.unwrap() - y.psi_error_at_impact.unwrap()).abs() < 1e-9);
     }
 }

@@ -175,14 +175,15 @@ fn a_sampled_contact_switch_keeps_one_sample_clock_and_every_observer_walks() {
         }
         let last = rec.steps.last().unwrap();
         assert!(
-            last.psi_error_at_impact.abs() < 1e-2,
+            last.psi_error_at_impact.unwrap().abs() < 1e-2,
             "{}: e_psi {}",
             entry.name,
-            last.psi_error_at_impact
+            last.psi_error_at_impact.unwrap()
         );
         eprintln!(
             "{}: sampled contact, e_psi at the 10th impact {:+.2e} rad",
-            entry.name, last.psi_error_at_impact
+            entry.name,
+            last.psi_error_at_impact.unwrap()
         );
     }
 }

@@ -223,21 +223,23 @@ fn on_ideal_sensors_it_converges_from_the_papers_initial_error_and_walks() {
     let first = &errors.steps[0];
     eprintln!(
         "ideal sensors: first impact e_psi = {:e} rad, e_dpsi = {:e} rad/s, T_O = {:?} s",
-        first.psi_error_at_impact, first.dpsi_error_at_impact, first.observer_converged_at
+        first.psi_error_at_impact.unwrap(),
+        first.dpsi_error_at_impact.unwrap(),
+        first.observer_converged_at
     );
-    assert!(first.psi_error_at_impact.abs() < 1e-5);
-    assert!(first.dpsi_error_at_impact.abs() < 1e-3);
+    assert!(first.psi_error_at_impact.unwrap().abs() < 1e-5);
+    assert!(first.dpsi_error_at_impact.unwrap().abs() < 1e-3);
     let worst = errors.steps[1..]
         .iter()
-        .map(|r| r.psi_error_at_impact.abs())
+        .map(|r| r.psi_error_at_impact.unwrap().abs())
         .fold(0.0, f64::max);
     let last = errors.steps.last().unwrap();
     eprintln!(
         "steps 2-20: largest |e_psi| at an impact {worst:e} rad; step 20: {:e} rad",
-        last.psi_error_at_impact
+        last.psi_error_at_impact.unwrap()
     );
     assert!(worst < 1e-5, "{worst}");
-    assert!(last.psi_error_at_impact.abs() < 1e-9);
+    assert!(last.psi_error_at_impact.unwrap().abs() < 1e-9);
 }
 
 #[test]
@@ -252,7 +254,7 @@ fn on_4096_count_encoders_with_angles_only_it_walks_60_steps() {
     let (rms_psi, rms_dpsi) = errors.rms();
     let at_impacts: Vec<f64> = errors.steps[9..]
         .iter()
-        .map(|r| r.psi_error_at_impact.abs())
+        .map(|r| r.psi_error_at_impact.unwrap().abs())
         .collect();
     eprintln!(
         "4096 counts: {outcome:?} after {walked} steps; steps 10-60: RMS e_psi = {rms_psi:e} rad, \
@@ -261,7 +263,9 @@ fn on_4096_count_encoders_with_angles_only_it_walks_60_steps() {
     );
     eprintln!(
         "step 10: e_psi = {:e}, step 60: e_psi = {:e}, {} samples",
-        errors.steps[9].psi_error_at_impact, errors.steps[59].psi_error_at_impact, errors.n
+        errors.steps[9].psi_error_at_impact.unwrap(),
+        errors.steps[59].psi_error_at_impact.unwrap(),
+        errors.n
     );
     assert_eq!((outcome, walked), (Outcome::Walking, 60));
     assert_spd(&log, 60);

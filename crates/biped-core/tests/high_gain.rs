@@ -120,9 +120,9 @@ fn the_damped_inverse_crosses_the_singularity_on_phi33() {
     assert!(w.steps[0].observer_converged_at.is_some());
     let last = w.steps.last().unwrap();
     assert!(
-        last.psi_error_at_impact.abs() < 1e-6,
+        last.psi_error_at_impact.unwrap().abs() < 1e-6,
         "{}",
-        last.psi_error_at_impact
+        last.psi_error_at_impact.unwrap()
     );
 }
 

@@ -58,16 +58,16 @@ fn every_observer_passes_the_paper_checks() {
         assert_eq!(outcome, Outcome::Walking, "{}", c.name);
         let first = &steps[0];
         assert!(
-            first.psi_error_at_impact.abs() < 1e-3,
+            first.psi_error_at_impact.unwrap().abs() < 1e-3,
             "{}: {}",
             c.name,
-            first.psi_error_at_impact
+            first.psi_error_at_impact.unwrap()
         );
         assert!(
-            first.dpsi_error_at_impact.abs() < 1e-2,
+            first.dpsi_error_at_impact.unwrap().abs() < 1e-2,
             "{}: {}",
             c.name,
-            first.dpsi_error_at_impact
+            first.dpsi_error_at_impact.unwrap()
         );
         assert!(first.observer_converged_at.is_some(), "{}", c.name);
         for r in &steps[1..] {
@@ -145,7 +145,7 @@ fn proposition_2_is_reported() {
     let (outcome, steps) = run(&sc, FeedbackKind::SMO, 20);
     // Whatever the outcome, it is a value with its steps; with this threshold it walks.
     assert_eq!(outcome, Outcome::Walking);
-    assert!(steps[0].psi_error_at_impact.abs() < 1e-3);
+    assert!(steps[0].psi_error_at_impact.unwrap().abs() < 1e-3);
 }
 
 #[test]
@@ -159,9 +159,9 @@ fn observer_2_walks_with_coulomb_friction() {
     // periodic.
     let last = steps.last().unwrap();
     assert!(
-        last.psi_error_at_impact.abs() < 5e-2,
+        last.psi_error_at_impact.unwrap().abs() < 5e-2,
         "bias {}",
-        last.psi_error_at_impact
+        last.psi_error_at_impact.unwrap()
     );
     // Periodic up to the jitter of the friction's sign switching.
     for r in &steps[50..] {
@@ -182,7 +182,7 @@ fn implicit_discretization_removes_numerical_chattering() {
         let (_, steps) = run(&sc, FeedbackKind::SMO, 6);
         let worst = steps[2..]
             .iter()
-            .map(|r| r.psi_error_at_impact.abs())
+            .map(|r| r.psi_error_at_impact.unwrap().abs())
             .fold(0.0, f64::max);
         errs.push(worst);
     }

@@ -104,10 +104,10 @@ fn a_users_observer_walks_the_closed_loop() {
     assert_eq!(s.outcome, Outcome::Walking);
     for r in &rec.steps {
         assert!(
-            r.psi_error_at_impact.abs() < 1e-8,
+            r.psi_error_at_impact.unwrap().abs() < 1e-8,
             "step {}: {}",
             r.index,
-            r.psi_error_at_impact
+            r.psi_error_at_impact.unwrap()
         );
     }
     // With the paper's initial error (ψ - ψ̂ = -0.1047 rad) it cannot correct ψ: the error is

@@ -36,8 +36,10 @@ pub(super) fn stable_cycle(d: &Computed) -> Finding {
         ),
         ours: format!(
             "{text}; θ̇1⁻ over the last {FRICTION_WINDOW} steps within [{lo:.5}, {hi:.5}] rad/s (spread {spread:.1e}); estimation error at the impacts e_ψ = {:.2e} rad, e_ψ̇ = {:.2e} rad/s (T_O never reached)",
-            e.map(|r| r.psi_error_at_impact).unwrap_or(f64::NAN),
-            e.map(|r| r.dpsi_error_at_impact).unwrap_or(f64::NAN)
+            e.map(|r| r.orientation_errors_or_zero().0)
+                .unwrap_or(f64::NAN),
+            e.map(|r| r.orientation_errors_or_zero().1)
+                .unwrap_or(f64::NAN)
         ),
         holds,
         criterion: format!(
@@ -74,8 +76,8 @@ pub(super) fn other_observer(d: &Computed) -> Finding {
             Some(r) => format!(
                 "{}; at the first impact e_ψ = {:.2e} rad, e_ψ̇ = {:.2e} rad/s",
                 outcome_text(run),
-                r.psi_error_at_impact,
-                r.dpsi_error_at_impact
+                r.orientation_errors_or_zero().0,
+                r.orientation_errors_or_zero().1
             ),
             None => format!(
                 "{}, before the first impact; there e_ψ = {:.2e} rad, e_ψ̇ = {:.2e} rad/s",
@@ -93,7 +95,10 @@ pub(super) fn other_observer(d: &Computed) -> Finding {
             )
         } else {
             let (when, e_dpsi) = match r {
-                Some(r) => ("at the first impact", r.dpsi_error_at_impact.abs()),
+                Some(r) => (
+                    "at the first impact",
+                    r.orientation_errors_or_zero().1.abs(),
+                ),
                 None => (
                     "when it falls, during the first step",
                     run_end_errors(run).1.abs(),
@@ -101,7 +106,7 @@ pub(super) fn other_observer(d: &Computed) -> Finding {
             };
             let other = &d.walk_sbs_friction;
             let other_error = match other.steps.first() {
-                Some(r) => format!("{:.2} rad/s", r.dpsi_error_at_impact.abs()),
+                Some(r) => format!("{:.2} rad/s", r.orientation_errors_or_zero().1.abs()),
                 None => "no impact".into(),
             };
             format!(

@@ -24,8 +24,8 @@ pub(super) fn converges_before_first_impact(run: &Run) -> Finding {
             "step 1: T_O = {}, T_I = {:.4} s; at the impact e_ψ = {:.1e} rad, e_ψ̇ = {:.1e} rad/s; converged before {} of {} impacts",
             secs(r.observer_converged_at, 4),
             r.duration,
-            r.psi_error_at_impact,
-            r.dpsi_error_at_impact,
+            r.orientation_errors_or_zero().0,
+            r.orientation_errors_or_zero().1,
             steps.len() - all.len(),
             steps.len()
         ),
@@ -33,8 +33,8 @@ pub(super) fn converges_before_first_impact(run: &Run) -> Finding {
     };
     let holds = first.is_some_and(|r| {
         r.observer_converged_at.is_some_and(|to| to < r.duration)
-            && r.psi_error_at_impact.abs() < tp
-            && r.dpsi_error_at_impact.abs() < td
+            && r.orientation_errors_or_zero().0.abs() < tp
+            && r.orientation_errors_or_zero().1.abs() < td
     }) && all.is_empty();
     let explanation = if holds {
         format!(

@@ -37,12 +37,17 @@ pub struct LambdaPoint {
 }
 
 fn check_step<S: OdeState>(r: &StepRecord<S>) -> Option<String> {
-    match (r.observer_converged_at, r.controller_converged_at) {
-        (None, _) => Some(format!(
+    // On the true state there is no estimate: the loop's state is known from the start.
+    let observer = match r.psi_error_at_impact.zip(r.dpsi_error_at_impact) {
+        Some(errors) => r.observer_converged_at.ok_or(errors),
+        None => Ok(0.0),
+    };
+    match (observer, r.controller_converged_at) {
+        (Err((e_psi, e_dpsi)), _) => Some(format!(
             "observer not converged before impact {} (|e_psi| = {:.1e} rad, |e_dpsi| = {:.1e} rad/s)",
             r.index,
-            r.psi_error_at_impact.abs(),
-            r.dpsi_error_at_impact.abs()
+            e_psi.abs(),
+            e_dpsi.abs()
         )),
         (_, None) => Some(format!(
             "controller not converged before impact {} (|v| = {:.1e} rad{})",
@@ -54,7 +59,7 @@ fn check_step<S: OdeState>(r: &StepRecord<S>) -> Option<String> {
                 String::new()
             }
         )),
-        (Some(to), Some(tc)) if to > tc => Some(format!(
+        (Ok(to), Some(tc)) if to > tc => Some(format!(
             "observer converged after the controller in step {} (T_O = {to:.4} s > T_C = {tc:.4} s)",
             r.index
         )),

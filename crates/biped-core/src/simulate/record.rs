@@ -40,8 +40,9 @@ pub struct StepRecord<S: OdeState = crate::robots::three_link::StateVector> {
     pub thetadot1_hat_minus: f64,
     /// Norm of the controller's true outputs `h(x)` at the impact (rad).
     pub output_norm_at_impact: f64,
-    /// Largest applied torque magnitude during the step (N·m).
-    pub max_abs_torque: f64,
+    /// Largest applied torque magnitude during the step (N·m); `None` on a robot with no
+    /// actuator (the passive compass gait).
+    pub max_abs_torque: Option<f64>,
     /// Number of samples at which a torque was saturated.
     pub saturated_samples: usize,
     /// Distance between the feet along the ground at impact (m).
@@ -57,18 +58,33 @@ pub struct StepRecord<S: OdeState = crate::robots::three_link::StateVector> {
     pub friction_ratio: f64,
     /// Normal impulse positive and old stance foot lifting off.
     pub impact_feasible: bool,
-    /// Orientation error `ψ - ψ̂` just before the impact (rad, modulo 2π).
-    pub psi_error_at_impact: f64,
-    /// `ψ̇ - ψ̂̇` just before the impact (rad/s).
-    pub dpsi_error_at_impact: f64,
+    /// Orientation error `ψ - ψ̂` just before the impact (rad, modulo 2π); `None` when no
+    /// estimator runs (true-state feedback: there is no estimate).
+    pub psi_error_at_impact: Option<f64>,
+    /// `ψ̇ - ψ̂̇` just before the impact (rad/s); `None` when no estimator runs.
+    pub dpsi_error_at_impact: Option<f64>,
     /// Time after the step's start from which the estimation errors stayed below the
-    /// thresholds until the impact (s), the paper's `T_O`; `None` if they never did.
+    /// thresholds until the impact (s), the paper's `T_O`; `None` if they never did, or when
+    /// no estimator runs (true-state feedback; the run's `feedback` says which).
     pub observer_converged_at: Option<f64>,
     /// Same for the outputs, the paper's `T_C`.
     pub controller_converged_at: Option<f64>,
     /// When the observer switched its observability indices (the step-by-step observer's
     /// {3,3} to {4,2}), in s after the start.
     pub switched_at: Option<f64>,
+}
+
+impl<S: OdeState> StepRecord<S> {
+    /// `(ψ - ψ̂, ψ̇ - ψ̂̇)` just before the impact, if an estimator ran.
+    pub fn orientation_errors(&self) -> Option<(f64, f64)> {
+        self.psi_error_at_impact.zip(self.dpsi_error_at_impact)
+    }
+
+    /// [`Self::orientation_errors`], zero on the true state (where the estimate is the state):
+    /// for sums and bounds over runs of either kind, never for a reported value.
+    pub fn orientation_errors_or_zero(&self) -> (f64, f64) {
+        self.orientation_errors().unwrap_or((0.0, 0.0))
+    }
 }
 
 /// One recorded sample of the loop, for a robot with state type `S` and torque type `U`.

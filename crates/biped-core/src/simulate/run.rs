@@ -406,6 +406,10 @@ impl<'a, R: Robot> Run<'a, R> {
         let pose = robot.pose(x_minus, &mut R::Cache::default());
         let (xs, xhs) = (x_minus.as_slice(), xhat_minus.as_slice());
         let (io, iv) = (self.io, self.iv);
+        // What does not apply is `None`, not a number: no estimate on the true state, no
+        // torque on a robot without actuators.
+        let estimated = matches!(self.lp.feedback, Feedback::Observer(_));
+        let actuated = !self.torque.as_slice().is_empty();
         StepRecord {
             index: tally.index,
             t_start: self.t_step,
@@ -416,7 +420,7 @@ impl<'a, R: Robot> Run<'a, R> {
             x_hat_minus: *xhat_minus,
             thetadot1_hat_minus: robot.stance_leg_rate(xhat_minus),
             output_norm_at_impact: self.lp.controller.outputs(x_minus).norm2(),
-            max_abs_torque: tally.max_torque,
+            max_abs_torque: actuated.then_some(tally.max_torque),
             saturated_samples: tally.saturated,
             step_length: pose.step_length,
             swing_foot_height_at_impact: pose.swing_foot_height,
@@ -424,9 +428,9 @@ impl<'a, R: Robot> Run<'a, R> {
             impulse: imp.impulse,
             friction_ratio: imp.friction_ratio(),
             impact_feasible: imp.is_feasible(),
-            psi_error_at_impact: angle_diff(xs[io], xhs[io]),
-            dpsi_error_at_impact: xs[iv] - xhs[iv],
-            observer_converged_at: tally.obs_since.0,
+            psi_error_at_impact: estimated.then(|| angle_diff(xs[io], xhs[io])),
+            dpsi_error_at_impact: estimated.then(|| xs[iv] - xhs[iv]),
+            observer_converged_at: tally.obs_since.0.filter(|_| estimated),
             controller_converged_at: tally.ctl_since.0,
             switched_at: tally.switched_at,
         }

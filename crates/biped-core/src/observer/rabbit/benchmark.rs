@@ -186,7 +186,8 @@ fn run_one(
             .steps
             .iter()
             .filter(|s| s.index >= m.settle_step)
-            .map(|s| s.psi_error_at_impact)
+            // The true-state reference has no estimate: its error is nil by construction.
+            .map(|s| s.psi_error_at_impact.unwrap_or(0.0))
             .collect(),
         rates: rec
             .steps
