@@ -441,14 +441,14 @@ pub fn merge(a: &MergeArgs) -> Result<()> {
 }
 
 /// `biped benchmark --scenario rabbit` (or a RABBIT scenario file): the sensor matrix of
-/// [`biped_core::observer::rabbit::benchmark`] on that scenario (`--quick`: one seed on
+/// [`biped_core::robots::rabbit::benchmark`] on that scenario (`--quick`: one seed on
 /// the nominal plant, 20 steps), as a table, JSON, or `rabbit-benchmark.csv` and `.json` in
 /// `--out`. Not sharded or checkpointed (minutes, not hours).
 fn rabbit_benchmark(
     sc: &biped_core::scenario::RabbitScenario,
     a: &crate::cli::BenchmarkArgs,
 ) -> Result<()> {
-    use biped_core::observer::rabbit::benchmark::{RabbitMatrix, run_matrix};
+    use biped_core::robots::rabbit::benchmark::{RabbitMatrix, run_matrix};
     if a.shard.is_some() || a.resume {
         return Err(crate::bad_input(
             "--shard, --resume: RABBIT's benchmark is not sharded or checkpointed (it takes minutes); drop them",

@@ -1,12 +1,12 @@
 //! RABBIT's estimators on a real robot's sensors (issue 16 item 4): the full matrix of
-//! [`biped_core::observer::rabbit::benchmark`] (every RABBIT estimator × 5 sensor grades ×
+//! [`biped_core::robots::rabbit::benchmark`] (every RABBIT estimator × 5 sensor grades ×
 //! joint friction {0, 0.5 N·m} × model error {0, 5 %} × 4 seeds, 60 steps at 1 kHz under the
 //! contact guard) on the built-in scenario, printed as the Markdown table of docs/results.md.
 //! `biped benchmark --robot rabbit` runs the same matrix and writes it as CSV and JSON.
 //!
 //! `cargo run --release -p biped-core --example rabbit_estimators`
 
-use biped_core::observer::rabbit::benchmark::{RabbitMatrix, run_matrix};
+use biped_core::robots::rabbit::benchmark::{RabbitMatrix, run_matrix};
 use biped_core::scenario::RabbitScenario;
 
 fn main() {

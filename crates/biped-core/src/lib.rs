@@ -17,7 +17,7 @@
 //!    finite-time feedback (eqs. 8-10).
 //! 4. [`observer`]: observability maps by Lie derivatives, the twisting observer (eqs. 16-27)
 //!    and the step-by-step observer (eqs. 31-46); the encoder-only estimators of a real robot
-//!    (high-gain, EKF); RABBIT's estimators ([`observer::rabbit`]), built on the estimator
+//!    (high-gain, EKF); RABBIT's estimators ([`robots::rabbit`]), built on the estimator
 //!    pieces of any robot ([`observer::generic`]).
 //! 5. [`simulate`]: the hybrid sampled-data closed loop: an error-controlled Dormand-Prince
 //!    integrator with dense output, impacts located by root finding, observer and controller

@@ -156,7 +156,7 @@ fn rabbit_and_the_compass_gait_have_a_plant_too() {
             (false, true) => 2,
             (false, false) => 3,
         };
-        let bench = biped_core::observer::rabbit::benchmark::plant(nominal, f, k).unwrap();
+        let bench = biped_core::robots::rabbit::benchmark::plant(nominal, f, k).unwrap();
         assert_eq!(bench.model().params(), plant, "seed {seed}");
         // The feedback walks the plant it does not know (5 % is within its reach).
         let mut rec = Recorder::new(0);

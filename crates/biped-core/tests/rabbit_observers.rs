@@ -15,10 +15,10 @@ use biped_core::control::rabbit::RabbitController;
 use biped_core::observer::ekf::{EkfParams, MeasurementNoise};
 use biped_core::observer::generic::{rk4_step, rk4_with_jacobian, swing_flow};
 use biped_core::observer::lie::lie_map;
-use biped_core::observer::rabbit::observability::{
+use biped_core::robots::rabbit::observability::{
     self, PAIRS, RabbitMapEval, best_pair, minima_along_gait,
 };
-use biped_core::observer::rabbit::smo::{DEFAULT_PAIR, RabbitSmoParams};
+use biped_core::robots::rabbit::smo::{DEFAULT_PAIR, RabbitSmoParams};
 use biped_core::observer::registry::{EstimatorContext, EstimatorSettings};
 use biped_core::observer::{EkfModel, StateObserver};
 use biped_core::robots::rabbit::estimators::RabbitEkf;
@@ -314,7 +314,7 @@ fn the_ekfs_converge_before_the_first_impact_on_ideal_sensors_and_on_encoders() 
 
 #[test]
 fn the_high_gain_observer_converges_before_the_first_impact_and_trades_noise_for_speed() {
-    use biped_core::observer::rabbit::high_gain::{RabbitHighGain, RabbitHighGainParams};
+    use biped_core::robots::rabbit::high_gain::{RabbitHighGain, RabbitHighGainParams};
     let g = gait();
     let x0 = pre_impact_state(&g);
     let h = 1e-3;
@@ -669,7 +669,7 @@ fn bad_settings_name_the_field() {
     let mut s = RabbitObserverSettings::default();
     s.high_gain.theta = -1.0;
     assert_eq!(s.validate().unwrap_err().field, "high_gain.theta");
-    let hg = biped_core::observer::rabbit::high_gain::RabbitHighGainParams {
+    let hg = biped_core::robots::rabbit::high_gain::RabbitHighGainParams {
         theta: 3000.0,
         ..Default::default()
     };
@@ -776,7 +776,7 @@ fn observer_1_does_not_walk_on_encoders() {
 
 #[test]
 fn the_double_support_psi_is_the_true_psi_at_every_impact_to_the_encoder_resolution() {
-    use biped_core::observer::rabbit::geometry::{double_support_psi, psi_gradient};
+    use biped_core::robots::rabbit::geometry::{double_support_psi, psi_gradient};
     use biped_core::simulate::Recorder;
     let g = gait();
     let x0 = pre_impact_state(&g);

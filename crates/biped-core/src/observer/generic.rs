@@ -1,7 +1,7 @@
 //! What an estimator of any robot shares, written once over the swing model
 //! ([`SwingDynamics`]) and the robot seam ([`Robot`]): the flow over any scalar, one RK4 step
 //! of it and its exact Jacobian by dual numbers, the Jacobian of any map by dual numbers, and
-//! the prediction and impact of an estimate. RABBIT's estimators ([`super::rabbit`]) and the
+//! the prediction and impact of an estimate. RABBIT's estimators ([`crate::robots::rabbit::estimators`]) and the
 //! EKF's default methods ([`super::ekf::general`]) are built from these; the three-link
 //! robot's estimators keep their closed-form fast paths (`robots/three_link/ekf.rs`,
 //! `observer::common`), which `tests/ekf.rs` compares with these general forms (and

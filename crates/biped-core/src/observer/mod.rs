@@ -150,7 +150,6 @@ pub mod generic;
 pub mod high_gain;
 pub mod lie;
 pub mod observability;
-pub mod rabbit;
 pub mod registry;
 pub mod step_by_step;
 pub mod twisting;

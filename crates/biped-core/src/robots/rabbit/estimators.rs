@@ -8,8 +8,8 @@ use super::{Rabbit, RabbitState};
 use crate::Scalar;
 use crate::observer::GainError;
 use crate::observer::ekf::{Ekf, EkfModel, EkfParams};
-use crate::observer::rabbit::high_gain::{RabbitHighGain, RabbitHighGainParams};
-use crate::observer::rabbit::smo::{RabbitSmo, RabbitSmoParams};
+use crate::robots::rabbit::high_gain::{RabbitHighGain, RabbitHighGainParams};
+use crate::robots::rabbit::smo::{RabbitSmo, RabbitSmoParams};
 use crate::observer::registry::{EstimatorEntry, EstimatorSettings, Measures};
 use serde::{Deserialize, Serialize};
 

@@ -33,13 +33,26 @@
 //! decoupling law on RABBIT's four outputs, is [`crate::control::rabbit::RabbitController`]
 //! (issue 16 item 3); [`crate::scenario::RabbitScenario::closed_loop`] joins them in a
 //! [`crate::simulate::ClosedLoop`], fed by the true state or by one of RABBIT's estimators
-//! ([`crate::observer::rabbit`], issue 16 item 4); the CLI runs `simulate` on either, and
-//! `return-map`, `poincare` and `basin` on the true state.
+//! ([`estimators`], issue 16 item 4); the CLI runs `simulate`, `return-map`, `poincare` and
+//! `basin` on either.
+//!
+//! What is RABBIT's own among its estimators and analyses lives here:
+//! [`observability`] (observer 1's map on four joints and its determinant along the gait),
+//! [`smo`] (the twisting observer on it), [`high_gain`] (the high-gain observer on the same
+//! map), [`geometry`] (`ψ` from the joint angles in double support), [`analysis`] (its basin
+//! grid and λ's torso offset), [`benchmark`] (its sensor benchmark's matrix). Its EKF is the
+//! one filter of every robot ([`crate::observer::ekf::Ekf`], its `EkfModel` in
+//! [`estimators`]).
 
 pub mod analysis;
+pub mod benchmark;
 pub mod estimators;
 pub mod gait;
+pub mod geometry;
+pub mod high_gain;
 pub mod hzd;
+pub mod observability;
+pub mod smo;
 mod model;
 mod params;
 mod robot;
