@@ -12,10 +12,12 @@ use biped_core::analysis::poincare::{self, LambdaMap, ReturnMap};
 use biped_core::analysis::{self, Determinants};
 use biped_core::observer::Discretization;
 use biped_core::prepared::RobotScenario;
+use biped_core::robots::three_link::StateVector;
 use biped_core::robots::three_link::analysis::PaperGrid;
 use biped_core::scenario::{FeedbackKind, Scenario};
 use biped_core::simulate::{Outcome, Recorder, RunSummary, Sample, SimHooks, StepRecord};
 use indicatif::ProgressBar;
+use nalgebra::Vector2;
 use serde::Serialize;
 
 /// How much to compute.
@@ -78,11 +80,11 @@ pub struct Run {
     /// Feedback path.
     pub kind: FeedbackKind,
     /// How it ended.
-    pub summary: RunSummary,
+    pub summary: RunSummary<StateVector>,
     /// Kept samples.
-    pub samples: Vec<Sample>,
+    pub samples: Vec<Sample<StateVector, Vector2<f64>>>,
     /// Every step.
-    pub steps: Vec<StepRecord>,
+    pub steps: Vec<StepRecord<StateVector>>,
 }
 
 impl Run {
@@ -122,7 +124,7 @@ pub fn capitalized(label: &str) -> String {
 #[derive(Clone, Debug)]
 pub struct Nominal {
     /// Its record.
-    pub record: StepRecord,
+    pub record: StepRecord<StateVector>,
     /// The determinants along it, at the true state.
     pub dets: Vec<Determinants>,
 }
@@ -268,8 +270,8 @@ struct Residual {
     dpsi: Option<f64>,
 }
 
-impl SimHooks for Residual {
-    fn sample(&mut self, s: &Sample) {
+impl SimHooks<StateVector, Vector2<f64>> for Residual {
+    fn sample(&mut self, s: &Sample<StateVector, Vector2<f64>>) {
         if self.steps.contains(&s.step) {
             let ep = (s.x[5] - s.x_hat[5]).abs();
             let ed = (s.x[2] - s.x_hat[2]).abs();
@@ -448,7 +450,7 @@ pub fn compute(settings: Settings, bar: &ProgressBar) -> Result<Computed> {
         s.spawn(|_| job(bar, &mut bench, || compute_benchmark(st.quick)));
     });
     let walk_sbs = take(walk_sbs, "observer-2 walk")?;
-    let first: Vec<Sample> = walk_sbs
+    let first: Vec<Sample<StateVector, Vector2<f64>>> = walk_sbs
         .samples
         .iter()
         .filter(|s| s.step == 1)

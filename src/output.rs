@@ -3,7 +3,9 @@
 //! recorded trajectory.
 
 use anyhow::{Context, Result};
+use biped_core::robots::three_link::StateVector;
 use biped_core::simulate::Sample;
+use nalgebra::Vector2;
 use serde::Serialize;
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -237,7 +239,7 @@ pub const DETERMINANTS_HEADER: [&str; 4] = [
 ];
 
 /// One row of trajectory.csv.
-pub fn trajectory_row(s: &Sample) -> Vec<f64> {
+pub fn trajectory_row(s: &Sample<StateVector, Vector2<f64>>) -> Vec<f64> {
     let mut r = vec![s.t, s.step as f64];
     r.extend_from_slice(s.x.as_slice());
     r.extend_from_slice(s.x_hat.as_slice());

@@ -10,8 +10,10 @@
 //!
 //! Case counts keep the file under a few seconds in release mode.
 
+use biped_core::robots::three_link::StateVector;
 use biped_core::scenario::{FeedbackKind, Scenario};
 use biped_core::simulate::{SimHooks, StepRecord};
+use nalgebra::Vector2;
 use proptest::prelude::*;
 use proptest::test_runner::Config;
 use std::path::Path;
@@ -288,16 +290,16 @@ proptest! {
 
 /// Keeps the step records (and no samples).
 #[derive(Default)]
-struct Steps(Vec<StepRecord>);
-impl SimHooks for Steps {
-    fn step(&mut self, r: &StepRecord) {
+struct Steps(Vec<StepRecord<StateVector>>);
+impl SimHooks<StateVector, Vector2<f64>> for Steps {
+    fn step(&mut self, r: &StepRecord<StateVector>) {
         self.0.push(r.clone());
     }
 }
 
 /// Paths of the numbers that are not finite in a record (serde_json writes NaN and ±inf as
 /// `null`; the only fields allowed to be `null` are the optional times).
-fn non_finite_fields(r: &StepRecord) -> Vec<String> {
+fn non_finite_fields(r: &StepRecord<StateVector>) -> Vec<String> {
     // `null` where the quantity does not apply (docs/conventions.md, "What does not apply").
     const OPTIONAL: [&str; 6] = [
         "max_abs_torque",

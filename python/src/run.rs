@@ -7,7 +7,9 @@ use biped::cli::Command;
 use biped::config::{self, AnyScenario};
 use biped_core::State;
 use biped_core::control::DecouplingController;
+use biped_core::robots::three_link::StateVector;
 use biped_core::simulate::{Feedback, LimitCycle, Outcome, Recorder};
+use nalgebra::Vector2;
 use pyo3::IntoPyObjectExt;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -22,7 +24,7 @@ struct ThreeLinkReport<'a> {
     outcome: &'static str,
     outcome_detail: &'a Outcome,
     steps_completed: usize,
-    steps: &'a [biped_core::simulate::StepRecord],
+    steps: &'a [biped_core::simulate::StepRecord<StateVector>],
     limit_cycle: Option<LimitCycle>,
     final_state: [f64; 6],
     final_estimate: [f64; 6],
@@ -232,7 +234,7 @@ fn make_run<S: biped_core::robots::OdeState, U: biped_core::robots::OdeState>(
 
 /// What a three-link run leaves for the arrays.
 struct ThreeLinkDone {
-    rec: Recorder,
+    rec: Recorder<StateVector, Vector2<f64>>,
     json: String,
     steps: serde_json::Value,
     limit_cycle: serde_json::Value,

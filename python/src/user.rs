@@ -8,6 +8,7 @@ use biped_core::control::{ControlError, ControlOutput, Controller, DecouplingCon
 use biped_core::observer::StateObserver;
 use biped_core::observer::{Measurement as CoreMeasurement, ObserverDiagnostics, ObserverFault};
 use biped_core::robots::three_link::StateVector;
+use biped_core::robots::three_link::ThreeLinkBiped;
 use nalgebra::Vector2;
 use pyo3::prelude::*;
 use std::sync::{Arc, Mutex};
@@ -215,11 +216,11 @@ impl PyController {
     }
 }
 
-impl Controller for PyController {
+impl Controller<ThreeLinkBiped> for PyController {
     fn name(&self) -> &'static str {
         "python"
     }
-    fn torque(&mut self, x_hat: &StateVector) -> Result<ControlOutput, ControlError> {
+    fn torque(&mut self, x_hat: &StateVector) -> Result<ControlOutput<Vector2<f64>>, ControlError> {
         let x = *x_hat;
         let r = Python::attach(|py| -> PyResult<[f64; 2]> {
             let v = crate::convert::vector(py, x.as_slice())?;

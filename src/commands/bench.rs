@@ -28,15 +28,15 @@ struct Counter {
     samples: usize,
     /// Time of the last sample: the simulated time of a run that ends inside a step.
     last_t: f64,
-    steps: Vec<StepRecord>,
+    steps: Vec<StepRecord<StateVector>>,
 }
 
-impl SimHooks for Counter {
-    fn sample(&mut self, s: &Sample) {
+impl SimHooks<StateVector, Vector2<f64>> for Counter {
+    fn sample(&mut self, s: &Sample<StateVector, Vector2<f64>>) {
         self.samples += 1;
         self.last_t = s.t;
     }
-    fn step(&mut self, r: &StepRecord) {
+    fn step(&mut self, r: &StepRecord<StateVector>) {
         self.steps.push(r.clone());
     }
 }
@@ -124,7 +124,7 @@ fn repeat(mut pass: impl FnMut() -> Result<Duration>) -> Result<(f64, usize)> {
 fn micro(
     sc: &Scenario,
     kind: FeedbackKind,
-    last: &StepRecord,
+    last: &StepRecord<StateVector>,
     ctl: &DecouplingController,
 ) -> Result<Option<Micro>> {
     let mut s = sc.clone();

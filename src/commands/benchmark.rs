@@ -12,6 +12,8 @@ use crate::fingerprint::{Provenance, RunRecord};
 use crate::output::{fmt_num, write_atomic, write_json};
 use anyhow::{Result, bail};
 use biped_core::analysis::benchmark::{self, CellSummary, Matrix, RunResult};
+use biped_core::robots::three_link::StateVector;
+use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -203,8 +205,8 @@ struct Cost {
 fn cost(m: &Matrix) -> Vec<Cost> {
     use biped_core::simulate::{Sample, SimHooks};
     struct Count(usize);
-    impl SimHooks for Count {
-        fn sample(&mut self, _s: &Sample) {
+    impl SimHooks<StateVector, Vector2<f64>> for Count {
+        fn sample(&mut self, _s: &Sample<StateVector, Vector2<f64>>) {
             self.0 += 1;
         }
     }

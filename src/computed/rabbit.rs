@@ -9,10 +9,10 @@ use anyhow::{Context, Result};
 use biped_core::analysis::poincare::{
     LambdaMap, RETURN_MAP_WARMUP, ReturnMap, lambda_map_with, return_map_of,
 };
-pub use biped_core::robots::rabbit::benchmark::grades;
-use biped_core::robots::rabbit::benchmark::{RabbitCell, RabbitMatrix, run_matrix};
 use biped_core::prepared::RobotScenario;
 use biped_core::robots::Robot;
+pub use biped_core::robots::rabbit::benchmark::grades;
+use biped_core::robots::rabbit::benchmark::{RabbitCell, RabbitMatrix, run_matrix};
 use biped_core::robots::rabbit::hzd::{VirtualConstraints, ZeroDynamics, ZeroDynamicsOrbit};
 use biped_core::robots::rabbit::{Rabbit, RabbitState};
 use biped_core::scenario::{RabbitDerived, RabbitFeedback, RabbitScenario};

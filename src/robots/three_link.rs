@@ -10,6 +10,7 @@ use biped_core::prepared::Prepared;
 use biped_core::robots::three_link::{StateVector, ThreeLinkBiped};
 use biped_core::scenario::{FeedbackKind, Scenario};
 use biped_core::simulate::{LimitCycle, RunSummary, Sample};
+use nalgebra::Vector2;
 use serde::Serialize;
 
 /// The JSON document of a run (stable; read by other tools).
@@ -49,13 +50,13 @@ impl CliRobot for Scenario {
         TRAJECTORY_HEADER.iter().map(|h| h.to_string()).collect()
     }
 
-    fn trajectory_row(_: &ThreeLinkBiped, s: &Sample) -> Vec<f64> {
+    fn trajectory_row(_: &ThreeLinkBiped, s: &Sample<StateVector, Vector2<f64>>) -> Vec<f64> {
         crate::output::trajectory_row(s)
     }
 
     fn simulate_output(
         p: &Prepared<Self>,
-        summary: &RunSummary,
+        summary: &RunSummary<StateVector>,
         steps: &Steps<StateVector>,
         a: &SimulateArgs,
     ) -> Result<()> {

@@ -4,6 +4,7 @@
 //! Every row ends in an outcome with its cause; none runs unbounded (the work budget).
 //!
 //! `cargo run --release -p biped-core --example friction_sweep`
+use biped_core::robots::three_link::StateVector;
 use biped_core::scenario::OBSERVERS;
 use biped_core::scenario::{FeedbackKind, Scenario};
 use biped_core::simulate::{Recorder, StepRecord};
@@ -42,7 +43,7 @@ fn main() {
             let t0 = Instant::now();
             let s = lp.run(&sc.initial_true().to_vector(), STEPS, &mut rec);
             let wall = t0.elapsed().as_secs_f64();
-            let last: Option<&StepRecord> = rec.steps.last();
+            let last: Option<&StepRecord<StateVector>> = rec.steps.last();
             let why = if s.steps_completed == STEPS {
                 "-".to_string()
             } else {

@@ -20,6 +20,8 @@
 //!
 //! `cargo run --release -p biped-core --example harden_paper_observers`
 use biped_core::analysis::benchmark::{GRADES, SensorGrade};
+use biped_core::robots::three_link::StateVector;
+use nalgebra::Vector2;
 
 use biped_core::scenario::{FeedbackKind, Scenario};
 use biped_core::simulate::{Guard, Sample, SimHooks, StepRecord};
@@ -92,15 +94,15 @@ struct Stats {
     n: usize,
     rates: Vec<f64>,
 }
-impl SimHooks for Stats {
-    fn sample(&mut self, s: &Sample) {
+impl SimHooks<StateVector, Vector2<f64>> for Stats {
+    fn sample(&mut self, s: &Sample<StateVector, Vector2<f64>>) {
         if s.step >= STATS_FROM {
             let e = biped_core::robots::angle_diff(s.x[5], s.x_hat[5]);
             self.sum += e * e;
             self.n += 1;
         }
     }
-    fn step(&mut self, r: &StepRecord) {
+    fn step(&mut self, r: &StepRecord<StateVector>) {
         self.rates.push(r.thetadot1_minus);
     }
 }

@@ -7,8 +7,10 @@
 //!
 //! `cargo run --release -p biped-core --example high_gain`
 use biped_core::observer::HighGainSingularity;
+use biped_core::robots::three_link::StateVector;
 use biped_core::scenario::{FeedbackKind, Scenario};
 use biped_core::simulate::{Sample, SimHooks, StepRecord};
+use nalgebra::Vector2;
 use rayon::prelude::*;
 
 /// Sums of squared errors over steps `10..=60`, and the step records.
@@ -17,18 +19,18 @@ struct Errors {
     sum_psi: f64,
     sum_dpsi: f64,
     n: usize,
-    steps: Vec<StepRecord>,
+    steps: Vec<StepRecord<StateVector>>,
 }
 
-impl SimHooks for Errors {
-    fn sample(&mut self, s: &Sample) {
+impl SimHooks<StateVector, Vector2<f64>> for Errors {
+    fn sample(&mut self, s: &Sample<StateVector, Vector2<f64>>) {
         if s.step >= 10 {
             self.sum_psi += (s.x[5] - s.x_hat[5]).powi(2);
             self.sum_dpsi += (s.x[2] - s.x_hat[2]).powi(2);
             self.n += 1;
         }
     }
-    fn step(&mut self, r: &StepRecord) {
+    fn step(&mut self, r: &StepRecord<StateVector>) {
         self.steps.push(r.clone());
     }
 }
@@ -50,7 +52,12 @@ const MODES: [(&str, HighGainSingularity); 2] = [
 ];
 
 /// Outcome, steps walked, RMS e_ψ and e_ψ̇ over steps 10-60 (if reached), and the records.
-type Run = (String, usize, Option<(f64, f64)>, Vec<StepRecord>);
+type Run = (
+    String,
+    usize,
+    Option<(f64, f64)>,
+    Vec<StepRecord<StateVector>>,
+);
 
 fn run(mode: HighGainSingularity, theta: f64, counts: Option<u64>, noise: f64) -> Run {
     let entry = biped_core::scenario::FeedbackKind::parse("high-gain")

@@ -4,8 +4,10 @@
 //!
 //! `cargo run --release -p biped-core --example robustness`
 use biped_core::observer::Discretization;
+use biped_core::robots::three_link::StateVector;
 use biped_core::scenario::{FeedbackKind, Scenario};
 use biped_core::simulate::{Sample, SimHooks, StepRecord};
+use nalgebra::Vector2;
 use rayon::prelude::*;
 
 #[derive(Default)]
@@ -13,17 +15,17 @@ struct Residual {
     from_step: usize,
     psi: f64,
     dpsi: f64,
-    steps: Vec<StepRecord>,
+    steps: Vec<StepRecord<StateVector>>,
 }
 
-impl SimHooks for Residual {
-    fn sample(&mut self, s: &Sample) {
+impl SimHooks<StateVector, Vector2<f64>> for Residual {
+    fn sample(&mut self, s: &Sample<StateVector, Vector2<f64>>) {
         if s.step >= self.from_step {
             self.psi = self.psi.max((s.x[5] - s.x_hat[5]).abs());
             self.dpsi = self.dpsi.max((s.x[2] - s.x_hat[2]).abs());
         }
     }
-    fn step(&mut self, r: &StepRecord) {
+    fn step(&mut self, r: &StepRecord<StateVector>) {
         self.steps.push(r.clone());
     }
 }

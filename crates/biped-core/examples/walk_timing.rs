@@ -4,18 +4,20 @@
 //!
 //! `cargo run --release -p biped-core --example walk_timing -- 200`
 
+use biped_core::robots::three_link::StateVector;
 use biped_core::scenario::{FeedbackKind, Scenario};
 use biped_core::simulate::{Recorder, SimHooks};
+use nalgebra::Vector2;
 use std::time::Instant;
 
 /// Counts the samples (and keeps one in 10, as `biped_observer.simulate` does by default).
-struct Count(usize, Recorder);
-impl SimHooks for Count {
-    fn sample(&mut self, s: &biped_core::simulate::Sample) {
+struct Count(usize, Recorder<StateVector, Vector2<f64>>);
+impl SimHooks<StateVector, Vector2<f64>> for Count {
+    fn sample(&mut self, s: &biped_core::simulate::Sample<StateVector, Vector2<f64>>) {
         self.0 += 1;
         self.1.sample(s);
     }
-    fn step(&mut self, r: &biped_core::simulate::StepRecord) {
+    fn step(&mut self, r: &biped_core::simulate::StepRecord<StateVector>) {
         self.1.step(r);
     }
 }

@@ -399,7 +399,10 @@ impl Scenario {
     /// Builds the closed loop for a feedback path: the plant ([`Self::plant_robot`]: the model
     /// unless `[plant]` differs), the decoupling controller on the model and gait, the observer
     /// on the model ([`RobotScenario::prepare`]).
-    pub fn closed_loop(&self, kind: FeedbackKind) -> Result<ClosedLoop, ScenarioError> {
+    pub fn closed_loop(
+        &self,
+        kind: FeedbackKind,
+    ) -> Result<ClosedLoop<ThreeLinkBiped>, ScenarioError> {
         Ok(self.prepare(kind)?.closed_loop())
     }
 

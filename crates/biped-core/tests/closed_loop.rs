@@ -2,10 +2,14 @@
 //! outputs converge before every impact, and the gait settles on a period-one cycle.
 
 use biped_core::control::EpsilonScaling;
+use biped_core::robots::three_link::StateVector;
 use biped_core::scenario::{FeedbackKind, Scenario};
 use biped_core::simulate::{LimitCycle, Outcome, Recorder};
 
-fn walk(sc: &Scenario, steps: usize) -> (Outcome, Vec<biped_core::simulate::StepRecord>) {
+fn walk(
+    sc: &Scenario,
+    steps: usize,
+) -> (Outcome, Vec<biped_core::simulate::StepRecord<StateVector>>) {
     let mut lp = sc.closed_loop(FeedbackKind::TrueState).unwrap();
     let mut rec = Recorder::new(0);
     let s = lp.run(&sc.initial_true().to_vector(), steps, &mut rec);

@@ -36,7 +36,13 @@ impl Controller<ThreeLinkBiped> for Biased {
     }
 }
 
-fn run(guard: Guard, kind: FeedbackKind, bias: f64) -> (Vec<Sample>, Vec<StepRecord>) {
+/// A walk's samples and step records.
+type Walk = (
+    Vec<Sample<StateVector, Vector2<f64>>>,
+    Vec<StepRecord<StateVector>>,
+);
+
+fn run(guard: Guard, kind: FeedbackKind, bias: f64) -> Walk {
     let mut sc = Scenario::paper_smo();
     sc.simulation.guard = guard;
     let base = sc.closed_loop(kind).unwrap();

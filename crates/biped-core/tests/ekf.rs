@@ -104,21 +104,21 @@ struct Errors {
     n: usize,
     sum_psi2: f64,
     sum_dpsi2: f64,
-    steps: Vec<StepRecord>,
+    steps: Vec<StepRecord<StateVector>>,
 }
 
-impl SimHooks for Errors {
+impl SimHooks<StateVector, Vector2<f64>> for Errors {
     fn wants_samples(&self) -> bool {
         true
     }
-    fn sample(&mut self, s: &Sample) {
+    fn sample(&mut self, s: &Sample<StateVector, Vector2<f64>>) {
         if (self.from..=self.to).contains(&s.step) {
             self.n += 1;
             self.sum_psi2 += angle_diff(s.x[5], s.x_hat[5]).powi(2);
             self.sum_dpsi2 += (s.x[2] - s.x_hat[2]).powi(2);
         }
     }
-    fn step(&mut self, r: &StepRecord) {
+    fn step(&mut self, r: &StepRecord<StateVector>) {
         self.steps.push(r.clone());
     }
 }

@@ -1,7 +1,9 @@
 //! Numerical faults and long runs: reported as outcomes, never a panic or a silent NaN.
 
+use biped_core::robots::three_link::StateVector;
 use biped_core::scenario::{FeedbackKind, Scenario};
 use biped_core::simulate::{Outcome, SimHooks, StepRecord};
+use nalgebra::Vector2;
 
 #[test]
 fn integrator_step_size_collapse_is_an_outcome() {
@@ -69,8 +71,8 @@ struct Every {
     count: usize,
 }
 
-impl SimHooks for Every {
-    fn step(&mut self, r: &StepRecord) {
+impl SimHooks<StateVector, Vector2<f64>> for Every {
+    fn step(&mut self, r: &StepRecord<StateVector>) {
         self.count += 1;
         if self.at.contains(&r.index) {
             self.values.push(r.thetadot1_minus);

@@ -5,9 +5,11 @@
 
 use biped_core::observer::high_gain::RK4_REAL_STABILITY_LIMIT;
 use biped_core::observer::{HighGainParams, HighGainSingularity};
+use biped_core::robots::three_link::StateVector;
 use biped_core::robots::three_link::estimators::HIGH_GAIN as ENTRY;
 use biped_core::scenario::{FeedbackKind, Scenario, ScenarioError};
 use biped_core::simulate::{Outcome, Sample, SimHooks, StepRecord};
+use nalgebra::Vector2;
 
 const HIGH_GAIN: FeedbackKind = FeedbackKind::Observer(&ENTRY);
 
@@ -15,14 +17,14 @@ const HIGH_GAIN: FeedbackKind = FeedbackKind::Observer(&ENTRY);
 /// steps 10 and later.
 #[derive(Default)]
 struct Watch {
-    steps: Vec<StepRecord>,
+    steps: Vec<StepRecord<StateVector>>,
     peak_dpsi_first_step: f64,
     sum: f64,
     n: usize,
 }
 
-impl SimHooks for Watch {
-    fn sample(&mut self, s: &Sample) {
+impl SimHooks<StateVector, Vector2<f64>> for Watch {
+    fn sample(&mut self, s: &Sample<StateVector, Vector2<f64>>) {
         if s.step == 1 {
             let e = (s.x[2] - s.x_hat[2]).abs();
             self.peak_dpsi_first_step = self.peak_dpsi_first_step.max(e);
@@ -32,7 +34,7 @@ impl SimHooks for Watch {
             self.n += 1;
         }
     }
-    fn step(&mut self, r: &StepRecord) {
+    fn step(&mut self, r: &StepRecord<StateVector>) {
         self.steps.push(r.clone());
     }
 }

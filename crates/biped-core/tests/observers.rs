@@ -3,6 +3,7 @@
 //! estimate reset through the impact map, and no access to the true orientation.
 
 use biped_core::observer::{Discretization, Singularity};
+use biped_core::robots::three_link::StateVector;
 use biped_core::scenario::{FeedbackKind, Scenario};
 use biped_core::simulate::{Outcome, Recorder, StepRecord};
 
@@ -44,7 +45,7 @@ fn the_registry_names_each_observer_once_with_its_section_and_scenario() {
     }
 }
 
-fn run(sc: &Scenario, kind: FeedbackKind, steps: usize) -> (Outcome, Vec<StepRecord>) {
+fn run(sc: &Scenario, kind: FeedbackKind, steps: usize) -> (Outcome, Vec<StepRecord<StateVector>>) {
     let mut lp = sc.closed_loop(kind).unwrap();
     let mut rec = Recorder::new(0);
     let s = lp.run(&sc.initial_true().to_vector(), steps, &mut rec);

@@ -1,10 +1,11 @@
 //! A plant that differs from the model (issue 13, item 3): the controller and the observers
 //! keep the nominal model, the physics uses `[plant]`.
 
+use biped_core::robots::three_link::StateVector;
 use biped_core::scenario::{FeedbackKind, Plant, Scenario};
 use biped_core::simulate::{Outcome, Recorder, StepRecord};
 
-fn walk(sc: &Scenario, steps: usize) -> (Outcome, Vec<StepRecord>) {
+fn walk(sc: &Scenario, steps: usize) -> (Outcome, Vec<StepRecord<StateVector>>) {
     let mut lp = sc.closed_loop(FeedbackKind::TrueState).unwrap();
     let mut rec = Recorder::new(0);
     let s = lp.run(&sc.initial_true().to_vector(), steps, &mut rec);
@@ -106,7 +107,7 @@ fn the_controller_keeps_the_nominal_model_so_decoupling_is_no_longer_exact() {
         Outcome::Walking,
         "the true-state loop still walks with 5 % error"
     );
-    let v = |s: &[StepRecord]| s[39].output_norm_at_impact;
+    let v = |s: &[StepRecord<StateVector>]| s[39].output_norm_at_impact;
     assert!(
         v(&exact) < 1e-5 && v(&matched) < 1e-5,
         "{} {}",
@@ -114,7 +115,7 @@ fn the_controller_keeps_the_nominal_model_so_decoupling_is_no_longer_exact() {
         v(&matched)
     );
     assert!(v(&mismatched) > 1e-4, "|v| = {}", v(&mismatched));
-    let td = |s: &[StepRecord]| s[39].thetadot1_minus;
+    let td = |s: &[StepRecord<StateVector>]| s[39].thetadot1_minus;
     assert!(
         (td(&mismatched) - td(&matched)).abs() > 1e-3,
         "{} vs {}",

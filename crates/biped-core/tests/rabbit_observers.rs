@@ -15,14 +15,14 @@ use biped_core::control::rabbit::RabbitController;
 use biped_core::observer::ekf::{EkfParams, MeasurementNoise};
 use biped_core::observer::generic::{rk4_step, rk4_with_jacobian, swing_flow};
 use biped_core::observer::lie::lie_map;
-use biped_core::robots::rabbit::observability::{
-    self, PAIRS, RabbitMapEval, best_pair, minima_along_gait,
-};
-use biped_core::robots::rabbit::smo::{DEFAULT_PAIR, RabbitSmoParams};
 use biped_core::observer::registry::{EstimatorContext, EstimatorSettings};
 use biped_core::observer::{EkfModel, StateObserver};
 use biped_core::robots::rabbit::estimators::RabbitEkf;
 use biped_core::robots::rabbit::hzd::{VirtualConstraints, ZeroDynamics};
+use biped_core::robots::rabbit::observability::{
+    self, PAIRS, RabbitMapEval, best_pair, minima_along_gait,
+};
+use biped_core::robots::rabbit::smo::{DEFAULT_PAIR, RabbitSmoParams};
 use biped_core::robots::rabbit::{Rabbit, RabbitState};
 use biped_core::robots::{Friction, Robot};
 use biped_core::scenario::RabbitObserverSettings;

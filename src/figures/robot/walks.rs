@@ -8,7 +8,9 @@ use crate::figures::style::{self, render};
 use crate::output::write_csv;
 use crate::{legend, mesh};
 use anyhow::Result;
+use biped_core::robots::three_link::StateVector;
 use biped_core::simulate::Sample;
+use nalgebra::Vector2;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -18,8 +20,8 @@ const STICK_EVERY: f64 = 0.05;
 
 /// The samples drawn as stick figures: the first sample at or after each multiple of
 /// [`STICK_EVERY`], plus the last one.
-fn stick_samples(run: &Run) -> Vec<Sample> {
-    let mut out: Vec<Sample> = Vec::new();
+fn stick_samples(run: &Run) -> Vec<Sample<StateVector, Vector2<f64>>> {
+    let mut out: Vec<Sample<StateVector, Vector2<f64>>> = Vec::new();
     let mut next = 0.0;
     for s in &run.samples {
         if s.t + 1e-9 >= next {

@@ -2,6 +2,7 @@
 
 use super::{CYCLE_TOL, Finding, cycle_text, minmax, outcome_text, secs};
 use crate::computed::Run;
+use biped_core::robots::three_link::StateVector;
 use biped_core::simulate::StepRecord;
 
 /// `|e_ψ|, |e_ψ̇|` thresholds of the run.
@@ -15,7 +16,7 @@ pub(super) fn converges_before_first_impact(run: &Run) -> Finding {
     let (tp, td) = tolerances(run);
     let steps = &run.steps;
     let first = steps.first();
-    let all: Vec<&StepRecord> = steps
+    let all: Vec<&StepRecord<StateVector>> = steps
         .iter()
         .filter(|r| r.observer_converged_at.is_none())
         .collect();
@@ -107,7 +108,7 @@ pub(super) fn first_step_timing(run: &Run) -> Finding {
 
 pub(super) fn controller_before_impact(run: &Run) -> Finding {
     let name = run.label();
-    let later: Vec<&StepRecord> = run.steps.iter().skip(1).collect();
+    let later: Vec<&StepRecord<StateVector>> = run.steps.iter().skip(1).collect();
     let bad: Vec<usize> = later
         .iter()
         .filter(|r| !r.controller_converged_at.is_some_and(|tc| tc < r.duration))
@@ -161,7 +162,7 @@ pub(super) fn controller_before_impact(run: &Run) -> Finding {
 
 pub(super) fn observer_before_controller(run: &Run) -> Finding {
     let name = run.label();
-    let later: Vec<&StepRecord> = run.steps.iter().skip(1).collect();
+    let later: Vec<&StepRecord<StateVector>> = run.steps.iter().skip(1).collect();
     let bad: Vec<usize> = later
         .iter()
         .filter(

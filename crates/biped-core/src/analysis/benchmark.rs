@@ -15,6 +15,7 @@
 
 use crate::observer::registry::EstimatorSettings;
 use crate::robots::angle_diff;
+use crate::robots::three_link::StateVector;
 use crate::robots::three_link::estimators::{
     OBSERVERS, ObserverSettings, ThreeLinkEstimator as ObserverEntry,
 };
@@ -22,6 +23,7 @@ use crate::scenario::{FeedbackKind, Scenario, ScenarioError};
 use crate::simulate::{
     ContactSensing, Guard, Outcome, Sample, SensorConfig, SimHooks, StepRecord, VelocitySource,
 };
+use nalgebra::Vector2;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -262,8 +264,8 @@ struct Stats {
     rates: Vec<f64>,
 }
 
-impl SimHooks for Stats {
-    fn sample(&mut self, s: &Sample) {
+impl SimHooks<StateVector, Vector2<f64>> for Stats {
+    fn sample(&mut self, s: &Sample<StateVector, Vector2<f64>>) {
         if s.step >= self.from {
             let e = angle_diff(s.x[5], s.x_hat[5]);
             let ed = s.x[2] - s.x_hat[2];
@@ -272,7 +274,7 @@ impl SimHooks for Stats {
             self.n += 1;
         }
     }
-    fn step(&mut self, r: &StepRecord) {
+    fn step(&mut self, r: &StepRecord<StateVector>) {
         self.rates.push(r.thetadot1_minus);
     }
 }

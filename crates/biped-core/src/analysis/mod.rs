@@ -9,8 +9,10 @@ use crate::observer::observability::{self, ObservabilityMap};
 use crate::observer::registry::FeedbackPath;
 use crate::prepared::RobotScenario;
 use crate::robots::Robot;
+use crate::robots::three_link::StateVector;
 use crate::scenario::{FeedbackKind, Scenario, ScenarioError};
 use crate::simulate::{ClosedLoop, Outcome, RunSummary, Sample, SimHooks, StepRecord};
+use nalgebra::Vector2;
 use serde::Serialize;
 
 /// Builds the closed loop an analysis runs (any robot, controller and observer, a user's own
@@ -47,18 +49,18 @@ pub struct StepSamples {
     /// The step to keep (from 1).
     pub step: usize,
     /// Its samples.
-    pub samples: Vec<Sample>,
+    pub samples: Vec<Sample<StateVector, Vector2<f64>>>,
     /// Its record, once the step ended.
-    pub record: Option<StepRecord>,
+    pub record: Option<StepRecord<StateVector>>,
 }
 
-impl SimHooks for StepSamples {
-    fn sample(&mut self, s: &Sample) {
+impl SimHooks<StateVector, Vector2<f64>> for StepSamples {
+    fn sample(&mut self, s: &Sample<StateVector, Vector2<f64>>) {
         if s.step == self.step {
             self.samples.push(*s);
         }
     }
-    fn step(&mut self, r: &StepRecord) {
+    fn step(&mut self, r: &StepRecord<StateVector>) {
         if r.index == self.step {
             self.record = Some(r.clone());
         }
@@ -70,7 +72,7 @@ impl SimHooks for StepSamples {
 pub fn nominal_step(
     scenario: &Scenario,
     warmup: usize,
-) -> Result<(RunSummary, StepSamples), ScenarioError> {
+) -> Result<(RunSummary<StateVector>, StepSamples), ScenarioError> {
     let mut lp = scenario.closed_loop(FeedbackKind::TrueState)?;
     let mut keep = StepSamples {
         step: warmup,
@@ -98,7 +100,7 @@ pub struct Determinants {
 /// at the estimate.
 pub fn determinants_along(
     scenario: &Scenario,
-    samples: &[Sample],
+    samples: &[Sample<StateVector, Vector2<f64>>],
     at_estimate: bool,
 ) -> Result<Vec<Determinants>, ScenarioError> {
     let model = scenario.biped()?;
@@ -133,6 +135,6 @@ pub fn zero_crossings(t: &[f64], v: &[f64]) -> Vec<f64> {
 }
 
 /// Whether a run walked (the outcome is [`Outcome::Walking`]).
-pub fn walked(s: &RunSummary) -> bool {
+pub fn walked(s: &RunSummary<StateVector>) -> bool {
     matches!(s.outcome, Outcome::Walking)
 }

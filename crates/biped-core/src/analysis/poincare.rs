@@ -114,7 +114,7 @@ pub fn run_from_manifold(
     thetadot1: f64,
     errors: (f64, f64),
     steps: usize,
-) -> Result<(Outcome, Vec<StepRecord>), ScenarioError> {
+) -> Result<(Outcome, Vec<StepRecord<StateVector>>), ScenarioError> {
     let p = sc.prepare(kind)?;
     let mut lp = p.closed_loop();
     let est =

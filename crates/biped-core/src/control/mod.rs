@@ -118,7 +118,7 @@ impl ControllerParams {
 
 /// What one evaluation of a controller gives, `U` the robot's torque vector.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ControlOutput<U = Vector2<f64>> {
+pub struct ControlOutput<U> {
     /// Applied torques (`[Γ1, Γ2]` for the three-link biped) after saturation (N·m).
     pub torque: U,
     /// Torques the control law asked for, before saturation (N·m).
@@ -133,7 +133,7 @@ pub struct ControlOutput<U = Vector2<f64>> {
 
 /// A controller: torques from the state it is given (an estimate, or the true state for
 /// true-state feedback), for a robot `R` (the three-link biped by default).
-pub trait Controller<R: Robot = ThreeLinkBiped>: Send + Sync {
+pub trait Controller<R: Robot>: Send + Sync {
     /// A short name for reports.
     fn name(&self) -> &'static str;
     /// The torques for the state `x_hat`; `Err` if the law cannot be evaluated there.
@@ -357,7 +357,7 @@ impl DecouplingController {
     }
 
     /// Torques for the (estimated) state `x`: eq. (8) then saturation at `±U`.
-    pub fn torque(&self, x: &StateVector) -> Result<ControlOutput, ControlError> {
+    pub fn torque(&self, x: &StateVector) -> Result<ControlOutput<Vector2<f64>>, ControlError> {
         self.torque_cached(x, &mut TrigCache::new())
     }
 
@@ -367,7 +367,7 @@ impl DecouplingController {
         &self,
         x: &StateVector,
         trig: &mut TrigCache,
-    ) -> Result<ControlOutput, ControlError> {
+    ) -> Result<ControlOutput<Vector2<f64>>, ControlError> {
         if !x.iter().all(|v| v.is_finite()) {
             return Err(ControlError::NonFinite);
         }
@@ -411,11 +411,11 @@ impl DecouplingController {
     }
 }
 
-impl Controller for DecouplingController {
+impl Controller<ThreeLinkBiped> for DecouplingController {
     fn name(&self) -> &'static str {
         "decoupling"
     }
-    fn torque(&mut self, x_hat: &StateVector) -> Result<ControlOutput, ControlError> {
+    fn torque(&mut self, x_hat: &StateVector) -> Result<ControlOutput<Vector2<f64>>, ControlError> {
         let mut trig = std::mem::take(&mut self.trig);
         let r = self.torque_cached(x_hat, &mut trig);
         self.trig = trig;

@@ -5,11 +5,10 @@ use super::run::Run;
 use super::{RunSummary, SimConfig, SimHooks, StartAt};
 use crate::control::Controller;
 use crate::observer::StateObserver;
-use crate::robots::three_link::ThreeLinkBiped;
 use crate::robots::{OdeState, Robot, angle_diff};
 
 /// Where the controller's state comes from.
-pub enum Feedback<R: Robot = ThreeLinkBiped> {
+pub enum Feedback<R: Robot> {
     /// The controller reads the plant's true state (the reference case).
     TrueState,
     /// The controller reads an observer's estimate; the observer reads only
@@ -48,7 +47,7 @@ impl<R: Robot> Feedback<R> {
 
 /// The closed loop: plant, sensor, observer (or true-state feedback) and controller, for any
 /// [`Robot`] (the three-link biped by default).
-pub struct ClosedLoop<R: Robot = ThreeLinkBiped> {
+pub struct ClosedLoop<R: Robot> {
     /// The plant. Observers and controllers carry their own models (equal to the plant's in
     /// the paper's scenarios; the plant alone has the joint friction).
     pub robot: R,

@@ -92,7 +92,7 @@ impl Outcome {
 /// The summary of a run.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 #[serde(bound(serialize = ""))]
-pub struct RunSummary<S: OdeState = crate::robots::three_link::StateVector> {
+pub struct RunSummary<S: OdeState> {
     /// How it ended.
     pub outcome: Outcome,
     /// Steps completed.

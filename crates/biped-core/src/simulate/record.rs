@@ -4,7 +4,6 @@
 
 use crate::observer::ObserverDiagnostics;
 use crate::robots::OdeState;
-use nalgebra::Vector2;
 use serde::{Serialize, Serializer};
 
 /// Serializes a fixed-size vector as a JSON array of its components.
@@ -16,7 +15,7 @@ pub(super) fn ser_vec<S: Serializer, V: OdeState>(v: &V, s: S) -> Result<S::Ok, 
 /// type `S` (the three-link biped's by default) and torque type `U`.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 #[serde(bound(serialize = ""))]
-pub struct StepRecord<S: OdeState = crate::robots::three_link::StateVector> {
+pub struct StepRecord<S: OdeState> {
     /// Step number, from 1.
     pub index: usize,
     /// Time at the start of the step (s).
@@ -90,8 +89,7 @@ impl<S: OdeState> StepRecord<S> {
 /// One recorded sample of the loop, for a robot with state type `S` and torque type `U`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 #[serde(bound(serialize = ""))]
-pub struct Sample<S: OdeState = crate::robots::three_link::StateVector, U: OdeState = Vector2<f64>>
-{
+pub struct Sample<S: OdeState, U: OdeState> {
     /// Time (s).
     pub t: f64,
     /// Step number, from 1.
@@ -116,8 +114,7 @@ pub struct Sample<S: OdeState = crate::robots::three_link::StateVector, U: OdeSt
 }
 
 /// Receives the run's data as it is produced; the default keeps nothing.
-pub trait SimHooks<S: OdeState = crate::robots::three_link::StateVector, U: OdeState = Vector2<f64>>
-{
+pub trait SimHooks<S: OdeState, U: OdeState> {
     /// Whether [`SimHooks::sample`] wants to be called (building a `Sample` costs a little).
     fn wants_samples(&self) -> bool {
         true
@@ -139,10 +136,7 @@ impl<S: OdeState, U: OdeState> SimHooks<S, U> for NoHooks {
 
 /// Hooks that keep every step and every `every`-th sample.
 #[derive(Debug)]
-pub struct Recorder<
-    S: OdeState = crate::robots::three_link::StateVector,
-    U: OdeState = Vector2<f64>,
-> {
+pub struct Recorder<S: OdeState, U: OdeState> {
     /// Keep one sample in `every` (0: keep none).
     pub every: usize,
     /// Kept samples.

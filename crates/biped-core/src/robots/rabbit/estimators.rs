@@ -8,9 +8,9 @@ use super::{Rabbit, RabbitState};
 use crate::Scalar;
 use crate::observer::GainError;
 use crate::observer::ekf::{Ekf, EkfModel, EkfParams};
+use crate::observer::registry::{EstimatorEntry, EstimatorSettings, Measures};
 use crate::robots::rabbit::high_gain::{RabbitHighGain, RabbitHighGainParams};
 use crate::robots::rabbit::smo::{RabbitSmo, RabbitSmoParams};
-use crate::observer::registry::{EstimatorEntry, EstimatorSettings, Measures};
 use serde::{Deserialize, Serialize};
 
 /// RABBIT's EKF: the filter of every robot on its ten states, every piece the general default

@@ -51,11 +51,11 @@ pub mod gait;
 pub mod geometry;
 pub mod high_gain;
 pub mod hzd;
-pub mod observability;
-pub mod smo;
 mod model;
+pub mod observability;
 mod params;
 mod robot;
+pub mod smo;
 
 pub use model::{ABSOLUTE_FROM_JOINTS, LINK_NAMES, RabbitImpact, RabbitKinematics, RabbitModel};
 pub use params::RabbitParams;
