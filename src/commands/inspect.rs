@@ -2,10 +2,12 @@
 
 use crate::cli::InspectArgs;
 use crate::config;
+use crate::robots::{CliRobot, Visitor};
 use anyhow::Result;
 use biped_core::json::{f64_or_text, rows_or_text, slice_or_text};
-use biped_core::robots::three_link::{BipedModel, BipedParams, Gait, ThreeLinkBiped};
+use biped_core::robots::three_link::BipedParams;
 use biped_core::robots::{OdeState, Robot, SwingDynamics};
+use biped_core::scenario::Scenario;
 use nalgebra::SVector;
 use serde::Serialize;
 
@@ -172,52 +174,29 @@ pub fn print(rep: &InspectReport, json: bool, title: &str) -> Result<()> {
     print_impact(rep.impact.as_ref())
 }
 
-/// `biped inspect`.
+/// `biped inspect`: the model of any robot at one state ([`crate::robots::CliRobot::inspect`]);
+/// without a scenario, the paper's three-link biped with the default parameters.
 pub fn run(a: &InspectArgs) -> Result<()> {
-    let params = match (&a.scenario, &a.config, &a.value) {
-        (None, None, None) => BipedParams::default(),
-        _ => {
-            let args = crate::cli::ScenarioArgs {
-                scenario: a.scenario.clone(),
-                config: a.config.clone(),
-                value: a.value.clone(),
-            };
-            match config::load_any(&args)? {
-                config::AnyScenario::ThreeLink(sc) => sc.model,
-                config::AnyScenario::CompassGait(sc) => return inspect_compass(&sc, a),
-                config::AnyScenario::Rabbit(sc) => return inspect_rabbit(&sc, a),
-            }
-        }
+    let sc = match (&a.scenario, &a.config, &a.value) {
+        (None, None, None) => config::AnyScenario::ThreeLink(Box::new(Scenario {
+            model: BipedParams::default(),
+            ..Scenario::paper_smo()
+        })),
+        _ => config::load_any(&crate::cli::ScenarioArgs {
+            scenario: a.scenario.clone(),
+            config: a.config.clone(),
+            value: a.value.clone(),
+        })?,
     };
-    let q = parse_n::<3>("q", &a.q, "D1,D2,PSI")?;
-    let qd = parse_n::<3>("qdot", &a.qdot, "DD1,DD2,DPSI")?;
-    let model = BipedModel::new(params).map_err(|e| crate::bad_input(e.to_string()))?;
-    let robot = ThreeLinkBiped::new(model, Gait::default());
-    print(
-        &report::<_, 3, 2>(&robot, &q, &qd)?,
-        a.json,
-        "three-link biped",
-    )
+    crate::robots::visit(sc, Inspect(a))
 }
 
-/// `inspect` for RABBIT: the same report, at `q = [δ1, δ2, κ1, κ2, ψ]`.
-fn inspect_rabbit(sc: &biped_core::scenario::RabbitScenario, a: &InspectArgs) -> Result<()> {
-    let q = parse_n::<5>("q", &a.q, "D1,D2,K1,K2,PSI")?;
-    let qd = parse_n::<5>("qdot", &a.qdot, "DD1,DD2,DK1,DK2,DPSI")?;
-    let robot = sc
-        .robot_model()
-        .map_err(|e| crate::bad_input(format!("scenario `{}`: {e}", sc.name)))?;
-    print(&report::<_, 5, 4>(&robot, &q, &qd)?, a.json, "RABBIT")
-}
+struct Inspect<'a>(&'a InspectArgs);
 
-/// `biped inspect` of the compass gait.
-fn inspect_compass(
-    sc: &biped_core::scenario::CompassGaitScenario,
-    a: &crate::cli::InspectArgs,
-) -> Result<()> {
-    let q = parse_n::<2>("q", &a.q, "THETA_ST,THETA_SW")?;
-    let qd = parse_n::<2>("qdot", &a.qdot, "THETADOT_ST,THETADOT_SW")?;
-    let m = sc.robot_model()?;
-    let rep = report::<_, 2, 0>(&m, &q, &qd)?;
-    print(&rep, a.json, "compass gait (passive: B is empty)")
+impl Visitor for Inspect<'_> {
+    type Output = Result<()>;
+    fn visit<S: CliRobot>(self, sc: S) -> Result<()> {
+        let (rep, title) = sc.inspect(&self.0.q, &self.0.qdot)?;
+        print(&rep, self.0.json, title)
+    }
 }

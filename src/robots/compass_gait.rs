@@ -4,6 +4,7 @@
 
 use super::CliRobot;
 use crate::cli::{LoopArgs, SimulateArgs};
+use crate::commands::inspect::InspectReport;
 use crate::fingerprint::{Provenance, RunRecord};
 use crate::output::{print_json, write_json};
 use crate::record::Steps;
@@ -205,6 +206,20 @@ impl CliRobot for CompassGaitScenario {
 
     fn return_map_heading(_: FeedbackPath<Self::Estimators>) -> Option<String> {
         Some(format!("compass gait return map (feedback: {FEEDBACK})"))
+    }
+
+    /// At `q = [θ_st, θ_sw]`.
+    fn inspect(&self, q: &str, qdot: &str) -> Result<(InspectReport, &'static str)> {
+        use crate::commands::inspect::{parse_n, report};
+        let q = parse_n::<2>("q", q, "THETA_ST,THETA_SW")?;
+        let qd = parse_n::<2>("qdot", qdot, "THETADOT_ST,THETADOT_SW")?;
+        let robot = self
+            .robot_model()
+            .map_err(|e| crate::bad_input(format!("scenario `{}`: {e}", self.name)))?;
+        Ok((
+            report::<_, 2, 0>(&robot, &q, &qd)?,
+            "compass gait (passive: B is empty)",
+        ))
     }
 
     fn trajectory_header(_: &Prepared<Self>) -> Vec<String> {

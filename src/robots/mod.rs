@@ -8,6 +8,7 @@ pub mod rabbit;
 mod three_link;
 
 use crate::cli::{LoopArgs, SimulateArgs};
+use crate::commands::inspect::InspectReport;
 use crate::record::Steps;
 use anyhow::Result;
 use biped_core::analysis::basin::BasinScenario;
@@ -52,6 +53,10 @@ pub trait CliRobot: BasinScenario + LambdaScenario {
     fn zero_dynamics_lambda(_p: &Prepared<Self>) -> Option<ZeroDynamicsLambda> {
         None
     }
+
+    /// `inspect`: the model's report at the configuration `q` and rates `qdot` (as `--q` and
+    /// `--qdot` give them, the robot's own coordinates), and the report's title.
+    fn inspect(&self, q: &str, qdot: &str) -> Result<(InspectReport, &'static str)>;
 
     /// The line `return-map` prints before the map, if any.
     fn return_map_heading(_feedback: FeedbackPath<Self::Estimators>) -> Option<String> {

@@ -4,6 +4,7 @@
 use super::CliRobot;
 use crate::cli::FeedbackArg;
 use crate::cli::{LoopArgs, SimulateArgs};
+use crate::commands::inspect::InspectReport;
 use crate::fingerprint::{Provenance, RunRecord};
 use crate::output::{print_json, write_json};
 use crate::record::Steps;
@@ -275,6 +276,17 @@ impl CliRobot for RabbitScenario {
             "RABBIT return map (feedback: {}; coordinates [ddelta1, ddelta2, dkappa1, dkappa2, dpsi, delta1, delta2, kappa1, psi] before impact)",
             feedback.name()
         ))
+    }
+
+    /// At `q = [δ1, δ2, κ1, κ2, ψ]`.
+    fn inspect(&self, q: &str, qdot: &str) -> Result<(InspectReport, &'static str)> {
+        use crate::commands::inspect::{parse_n, report};
+        let q = parse_n::<5>("q", q, "D1,D2,K1,K2,PSI")?;
+        let qd = parse_n::<5>("qdot", qdot, "DD1,DD2,DK1,DK2,DPSI")?;
+        let robot = self
+            .robot_model()
+            .map_err(|e| crate::bad_input(format!("scenario `{}`: {e}", self.name)))?;
+        Ok((report::<_, 5, 4>(&robot, &q, &qd)?, "RABBIT"))
     }
 
     fn trajectory_header(_: &Prepared<Self>) -> Vec<String> {

@@ -2,12 +2,13 @@
 
 use super::CliRobot;
 use crate::cli::{LoopArgs, SimulateArgs};
+use crate::commands::inspect::InspectReport;
 use crate::output::{TRAJECTORY_HEADER, print_json, write_json};
 use crate::record::Steps;
 use anyhow::Result;
 use biped_core::State;
 use biped_core::prepared::Prepared;
-use biped_core::robots::three_link::{StateVector, ThreeLinkBiped};
+use biped_core::robots::three_link::{BipedModel, Gait, StateVector, ThreeLinkBiped};
 use biped_core::scenario::{FeedbackKind, Scenario};
 use biped_core::simulate::{LimitCycle, RunSummary, Sample};
 use nalgebra::Vector2;
@@ -44,6 +45,17 @@ impl CliRobot for Scenario {
         let mut sc = self.clone();
         let kind = crate::config::apply(&mut sc, a)?;
         Ok((sc, kind))
+    }
+
+    /// At `q = [δ1, δ2, ψ]`, on the scenario's model (the gait's guard plays no part).
+    fn inspect(&self, q: &str, qdot: &str) -> Result<(InspectReport, &'static str)> {
+        use crate::commands::inspect::{parse_n, report};
+        let q = parse_n::<3>("q", q, "D1,D2,PSI")?;
+        let qd = parse_n::<3>("qdot", qdot, "DD1,DD2,DPSI")?;
+        let model =
+            BipedModel::new(self.model.clone()).map_err(|e| crate::bad_input(e.to_string()))?;
+        let robot = ThreeLinkBiped::new(model, Gait::default());
+        Ok((report::<_, 3, 2>(&robot, &q, &qd)?, "three-link biped"))
     }
 
     fn trajectory_header(_: &Prepared<Self>) -> Vec<String> {
