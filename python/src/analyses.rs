@@ -444,12 +444,18 @@ fn user_basin(
     Ok(r)
 }
 
-/// The sensor benchmark (`biped benchmark --json`): every registered estimator on every sensor
-/// grade, friction, model error and guard, 8 seeds each (`quick=True`: the reduced matrix, in
-/// seconds), with its tables (`benchmark`: the cells, `benchmark-runs`: every run).
+/// The sensor benchmark (`biped benchmark --scenario S --json`) of the scenario's robot's
+/// estimators: on the three-link biped (paper-smo) every registered estimator on every sensor
+/// grade, friction, model error and guard, 8 seeds each; on RABBIT its own matrix
+/// (`quick=True`: the reduced matrix, in seconds), with its tables (the three-link biped's
+/// `benchmark`: the cells, `benchmark-runs`: every run; RABBIT's `rabbit-benchmark`).
 #[pyfunction]
-#[pyo3(signature = (quick=false))]
-pub fn benchmark(py: Python<'_>, quick: bool) -> PyResult<Py<PyAny>> {
+#[pyo3(signature = (scenario, quick=false))]
+pub fn benchmark(
+    py: Python<'_>,
+    scenario: PyRef<'_, Scenario>,
+    quick: bool,
+) -> PyResult<Py<PyAny>> {
     let dir = temp_dir()?;
     let mut argv = vec![
         "benchmark".to_string(),
@@ -459,8 +465,11 @@ pub fn benchmark(py: Python<'_>, quick: bool) -> PyResult<Py<PyAny>> {
     if quick {
         argv.push("--quick".into());
     }
-    let command = crate::parse_cli(&argv)?;
-    let (doc, tables) = run_command(py, command, Some(&dir.0))?;
+    let Command::Benchmark(mut a) = crate::parse_cli(&argv)? else {
+        unreachable!("`benchmark` parses as the benchmark command")
+    };
+    a.scenario = scenario.args();
+    let (doc, tables) = run_command(py, Command::Benchmark(a), Some(&dir.0))?;
     to_result(py, &doc, &tables)
 }
 

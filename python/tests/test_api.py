@@ -254,6 +254,11 @@ def test_benchmark_quick_is_biped_benchmark(biped_cli):
     cells = rep["benchmark"]
     assert len({len(v) for v in cells.values()}) == 1 and len(cells["walks"]) == len(doc["cells"])
     assert len(rep["benchmark-runs"]["estimator"]) == doc["total_runs"]
+    # RABBIT's benchmark is its CLI's too, through the same code (issue 22).
+    rb = bo.benchmark("rabbit", quick=True)
+    doc = json.loads(biped_cli("benchmark", "--scenario", "rabbit", "--quick", "--json"))
+    assert tolist({k: v for k, v in rb.items() if k != "rabbit-benchmark"}) == doc
+    assert len(rb["rabbit-benchmark"]["estimator"]) == len(doc["cells"])
 
 
 def test_the_package_ships_its_type_stubs():

@@ -192,10 +192,13 @@ def basin(
     return _core.basin(_scenario(scenario), observer, grid, max_steps, progress, **options)
 
 
-def benchmark(quick: bool = False) -> dict:
-    """The sensor benchmark (``biped benchmark --json``) with its tables ``benchmark`` (the
-    cells) and ``benchmark-runs`` (every run); ``quick=True`` runs the reduced matrix."""
-    return _core.benchmark(quick)
+def benchmark(scenario: ScenarioLike = "paper-smo", quick: bool = False) -> dict:
+    """The sensor benchmark of the scenario's robot's estimators (``biped benchmark --scenario
+    S --json``): on the three-link biped (``"paper-smo"``, on which its matrix is defined) with
+    its tables ``benchmark`` (the cells) and ``benchmark-runs`` (every run); on RABBIT
+    (``"rabbit"`` or a RABBIT scenario) its own matrix with the table ``rabbit-benchmark``.
+    ``quick=True`` runs the reduced matrix."""
+    return _core.benchmark(_scenario(scenario), quick)
 
 
 def observers() -> list:
