@@ -520,6 +520,68 @@ pub fn refuse_unread<S: biped_core::prepared::RobotScenario>(
     }
 }
 
+/// A scenario key that no run of the scenario's robot reads is refused by name (item 4 of
+/// issue 22, the rule for keys): the sensor's keys on a robot without estimators (nothing
+/// reads a measurement; its `seed` still draws a model error's signs) and the joint friction on
+/// a robot without actuators (there is no joint torque to oppose). Derived from the prepared
+/// run, its robot's list of estimators and its torque's dimension, not from a list per robot.
+/// A key that another run of the same robot reads (an `[observer.*]` table the chosen
+/// estimator does not use, the sensor on the true state) stays: a scenario describes the runs
+/// its robot can make.
+pub fn refuse_unread_keys<S: biped_core::prepared::RobotScenario>(
+    p: &biped_core::prepared::Prepared<S>,
+) -> Result<()> {
+    use biped_core::observer::registry::EstimatorSettings;
+    use biped_core::robots::{OdeState, Robot};
+    let sim = p.scenario.simulation();
+    let default = biped_core::simulate::SimConfig::default();
+    let mut unread: Vec<String> = Vec::new();
+    let mut why: Vec<&str> = Vec::new();
+    if S::Estimators::names().is_empty() {
+        let given = serde_json::to_value(sim.sensor)?;
+        let nominal = serde_json::to_value(biped_core::simulate::SensorConfig::default())?;
+        if let (Some(given), Some(nominal)) = (given.as_object(), nominal.as_object()) {
+            for (k, v) in given {
+                if k != "seed" && nominal.get(k) != Some(v) {
+                    unread.push(format!("[simulation.sensor] {k} = {v}"));
+                }
+            }
+        }
+        if unread.len() > why.len() {
+            why.push("it has no estimator, so nothing reads the sensor");
+        }
+    }
+    let torques = <<S::Robot as Robot>::Torque as OdeState>::zeros();
+    if torques.as_slice().is_empty() {
+        let n = unread.len();
+        if sim.friction != default.friction {
+            unread.push(format!("[simulation] friction = {}", sim.friction));
+        }
+        if sim.friction_velocity != default.friction_velocity {
+            unread.push(format!(
+                "[simulation] friction_velocity = {}",
+                sim.friction_velocity
+            ));
+        }
+        if unread.len() > n {
+            why.push("it has no actuator, so no joint friction opposes one");
+        }
+    }
+    if unread.is_empty() {
+        Ok(())
+    } else {
+        Err(bad_input(format!(
+            "scenario `{}`: {}: no run of the {} robot reads {} ({}); remove {}",
+            p.scenario.name(),
+            unread.join(", "),
+            S::ROBOT,
+            if unread.len() == 1 { "it" } else { "them" },
+            why.join("; "),
+            if unread.len() == 1 { "it" } else { "them" },
+        )))
+    }
+}
+
 /// Name of a feedback path as written on the command line.
 pub fn feedback_name(k: FeedbackKind) -> &'static str {
     k.name()

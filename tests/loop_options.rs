@@ -113,3 +113,49 @@ fn loop_options_mean_the_same_in_every_command() {
         );
     }
 }
+
+/// A scenario key that no run of its robot reads is refused by name, in every command that
+/// runs the loop (issue 22, item 4): the passive compass gait reads no sensor. A key another
+/// run of the robot reads (the sensor of a three-link scenario run on the true state) stays.
+#[test]
+fn scenario_keys_no_run_of_the_robot_reads_are_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let out = biped(dir)
+        .args(["scenario", "compass-gait"])
+        .assert()
+        .success();
+    let text = String::from_utf8(out.get_output().stdout.clone()).unwrap();
+    assert!(text.contains("\nnoise_std = 0.0\n"), "{text}");
+    std::fs::write(
+        dir.join("cg.toml"),
+        text.replace("\nnoise_std = 0.0\n", "\nnoise_std = 0.01\n"),
+    )
+    .unwrap();
+    for args in [
+        &["simulate", "--steps", "1"][..],
+        &["return-map"],
+        &["basin", "--grid", "1x1", "--max-steps", "1"],
+    ] {
+        let err = refusal(dir, &[args, &["--config", "cg.toml"]].concat());
+        assert!(
+            err.contains("[simulation.sensor] noise_std = 0.01")
+                && err.contains("no run of the compass-gait robot reads it"),
+            "{args:?}: {err}"
+        );
+        assert_eq!(err.lines().count(), 1, "{err}");
+    }
+    // The three-link robot's estimators read the sensor: its keys stay on the true state.
+    json(
+        dir,
+        &[
+            "simulate",
+            "--scenario",
+            "paper-smo",
+            "--feedback",
+            "true-state",
+            "--steps",
+            "1",
+        ],
+    );
+}

@@ -88,6 +88,7 @@ pub fn prepare<S: CliRobot>(sc: &S, a: &LoopArgs) -> Result<Prepared<S>> {
         .prepare(feedback)
         .map_err(|e| crate::bad_input(format!("scenario `{}`: {e}", sc.name())))?;
     crate::config::refuse_unread(a, &p)?;
+    crate::config::refuse_unread_keys(&p)?;
     Ok(p)
 }
 
