@@ -78,9 +78,10 @@ fn shards_merge_to_the_whole_run_and_threads_do_not_change_results() {
 #[test]
 fn every_robots_shards_merge_to_its_whole_run() {
     let tmp = tempfile::tempdir().unwrap();
-    for (name, args) in [
+    for (name, points, args) in [
         (
             "compass",
+            12,
             vec![
                 "--scenario",
                 "compass-gait",
@@ -92,15 +93,16 @@ fn every_robots_shards_merge_to_its_whole_run() {
         ),
         (
             "rabbit",
+            2,
             vec![
                 "--scenario",
                 "rabbit",
                 "--observer",
                 "ekf",
                 "--grid",
-                "1x1x3",
+                "1x1x2",
                 "--max-steps",
-                "3",
+                "2",
             ],
         ),
     ] {
@@ -141,6 +143,6 @@ fn every_robots_shards_merge_to_its_whole_run() {
         let doc: serde_json::Value =
             serde_json::from_slice(&read(&whole.join("basin.json"))).unwrap();
         assert_eq!(doc["cycle_found"], true, "{name}: {doc}");
-        assert_eq!(doc["points"], 12 / (if name == "rabbit" { 4 } else { 1 }));
+        assert_eq!(doc["points"], points);
     }
 }

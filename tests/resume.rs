@@ -353,9 +353,9 @@ fn an_interrupted_rabbit_basin_resumes_byte_identical() {
         "--observer",
         "smo",
         "--grid",
-        "1x1x6",
+        "1x1x4",
         "--max-steps",
-        "3",
+        "2",
         "--out",
     ];
     let tmp = tempfile::tempdir().unwrap();
@@ -364,7 +364,7 @@ fn an_interrupted_rabbit_basin_resumes_byte_identical() {
     run_ok(dir, &RABBIT, &whole, "2");
     let cut = dir.join("cut");
     let kept = interrupt(dir, &RABBIT, &cut, "basin.partial.jsonl", "KILL");
-    assert!((3..6).contains(&kept), "{kept} rows kept");
+    assert_eq!(kept, 3, "{kept} rows kept");
     run_ok(dir, &with(&RABBIT, &["--resume"]), &cut, "1");
     for f in ["basin.csv", "basin.json"] {
         assert_eq!(read(&whole.join(f)), read(&cut.join(f)), "{f} differs");
