@@ -244,6 +244,11 @@ def test_basin_is_biped_basin_and_reports_progress(biped_cli):
     doc = json.loads(biped_cli("basin", "--scenario", "rabbit", "--grid", "1x1x2", "--max-steps", "3", "--json"))
     assert tolist({k: v for k, v in rb.items() if k != "basin"}) == doc
     assert len(rb["basin"]["index"]) == 2 and sorted(calls) == [(1, 2), (2, 2)]
+    # The compass gait's basin is 2-D, its default grid its own (20x20), as the CLI's.
+    cg = bo.basin("compass-gait", max_steps=3)
+    doc = json.loads(biped_cli("basin", "--scenario", "compass-gait", "--max-steps", "3", "--json"))
+    assert tolist({k: v for k, v in cg.items() if k != "basin"}) == doc
+    assert doc["grid"]["dims"] == [20, 20] and len(cg["basin"]["thetadot_stance_rad_per_s"]) == 400
 
 
 def test_benchmark_quick_is_biped_benchmark(biped_cli):

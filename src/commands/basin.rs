@@ -59,15 +59,22 @@ pub(crate) fn parse_shard(s: &str) -> Result<(usize, usize)> {
     Ok((k, n))
 }
 
-/// The three-link biped's `basin.csv` header before its columns named their units: `merge`
-/// and `--resume` still read it (the fingerprints say whether the points are of the same
-/// sweep).
-const LEGACY_HEADER: &str = "index,psi,dpsi,thetadot1,converged,steps,outcome";
+/// basin.csv's header with the axes' columns `axes`.
+fn header_of(axes: &[&str]) -> String {
+    format!("index,{},converged,steps,outcome", axes.join(","))
+}
 
 /// basin.csv's header for robot `S`, each quantity with its unit (docs/conventions.md, "CSV
 /// columns").
 fn header<S: BasinScenario>() -> String {
-    format!("index,{},converged,steps,outcome", S::CSV_AXES.join(","))
+    header_of(S::CSV_AXES)
+}
+
+/// The header an earlier version wrote for robot `S`, which `merge` and `--resume` still read
+/// (the fingerprints say whether the points are of the same sweep); `None` if it wrote none
+/// other.
+fn legacy_header<S: BasinScenario>() -> Option<String> {
+    S::LEGACY_CSV_AXES.map(header_of)
 }
 
 fn csv_bytes<S: BasinScenario>(points: &[BasinPoint]) -> Vec<u8> {
@@ -91,12 +98,20 @@ fn parse_csv<S: BasinScenario>(path: &Path) -> Result<Vec<BasinPoint>> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     let current = header::<S>();
-    let legacy = if S::CSV_AXES == biped_core::scenario::Scenario::CSV_AXES {
-        LEGACY_HEADER
-    } else {
-        &current
-    };
-    check_csv_header(path, &text, &current, legacy)?;
+    match legacy_header::<S>() {
+        Some(legacy) => {
+            check_csv_header(path, &text, &current, &legacy)?;
+        }
+        None => {
+            let first = text.lines().next().unwrap_or("");
+            if first != current {
+                return Err(crate::bad_input(format!(
+                    "{}: header `{first}`, expected `{current}`",
+                    path.display()
+                )));
+            }
+        }
+    }
     let axes = S::CSV_AXES.len();
     text.lines()
         .skip(1)
@@ -261,8 +276,8 @@ fn already_complete<S: BasinScenario>(
     }
     // A result of an earlier version with the same fingerprint: the same points, named as
     // this version names them.
-    if S::CSV_AXES == biped_core::scenario::Scenario::CSV_AXES {
-        upgrade_csv_header(&csv, &header::<S>(), LEGACY_HEADER)?;
+    if let Some(legacy) = legacy_header::<S>() {
+        upgrade_csv_header(&csv, &header::<S>(), &legacy)?;
     }
     let s: BasinSummary<S::Grid> = serde_json::from_str(&text)
         .map_err(|e| crate::bad_input(format!("{}: {e}", path.display())))?;

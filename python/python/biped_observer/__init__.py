@@ -177,7 +177,7 @@ def basin(
     scenario: ScenarioLike = "paper-smo",
     observer: Union[str, Callable[[], Observer], None] = None,
     *,
-    grid: str = "5x5x11",
+    grid: Optional[str] = None,
     max_steps: int = 25,
     progress: Optional[Callable[[int, int], Any]] = None,
     **options: Any,
@@ -185,8 +185,11 @@ def basin(
     """The basin of attraction over initial estimation errors (Fig. 8), in parallel, as
     ``biped basin --json``; ``result["basin"]`` holds the points (``psi_rad``,
     ``dpsi_rad_per_s``, ``thetadot1_rad_per_s``, ``converged``, ``steps``, ``outcome``).
-    ``grid``: ``"NPSIxNDPSIxNTHETA"`` over ψ in [0.8, 1.2] ψ_d, ψ̇ in [-0.1, 0.1] rad/s and the
-    estimated stance-leg rate in [-3, -0.5] rad/s (the compass gait's grid is 2-D).
+    ``grid``: the robot's axes, as ``biped basin --grid`` (default the robot's): the three-link
+    biped's ``"NPSIxNDPSIxNTHETA"`` over ψ in [0.8, 1.2] ψ_d, ψ̇ in [-0.1, 0.1] rad/s and the
+    estimated stance-leg rate in [-3, -0.5] rad/s (default 5x5x11); RABBIT's over the torso's
+    angle and rate offsets and θ̇⁻ (5x5x11); the compass gait's 2-D ``"NSTANCExNSWING"``
+    around its cycle's post-impact rates (20x20).
     ``progress(done, total)`` is called as points complete (from worker threads). A Python
     observer is given as its class (or a zero-argument factory): each worker makes its own."""
     return _core.basin(_scenario(scenario), observer, grid, max_steps, progress, **options)

@@ -85,7 +85,7 @@ def return_map(scenario: Scenario, observer: Optional[str] = None, **options: An
 def basin(
     scenario: Scenario,
     observer: Any = None,
-    grid: str = "5x5x11",
+    grid: Optional[str] = None,
     max_steps: int = 25,
     progress: Optional[Callable[[int, int], Any]] = None,
     **options: Any,

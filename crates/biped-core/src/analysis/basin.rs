@@ -62,6 +62,10 @@ pub trait BasinScenario: RobotScenario {
     const DEFAULT_GRID: &'static str;
     /// The axes' columns in `basin.csv`, each with its unit (docs/conventions.md).
     const CSV_AXES: &'static [&'static str];
+    /// The axes' columns as an earlier version wrote them, if it named them otherwise (`merge`
+    /// and `--resume` still read such files, the fingerprints deciding whether the points
+    /// belong to the same sweep).
+    const LEGACY_CSV_AXES: Option<&'static [&'static str]> = None;
     /// Where each point's state is taken.
     const START_AT: StartAt = StartAt::BeforeImpact;
 

@@ -79,6 +79,8 @@ impl BasinScenario for Scenario {
     const GRID_AXES: &'static [&'static str] = &["NPSI", "NDPSI", "NTHETA"];
     const DEFAULT_GRID: &'static str = "5x5x11";
     const CSV_AXES: &'static [&'static str] = &["psi_rad", "dpsi_rad_per_s", "thetadot1_rad_per_s"];
+    // Before the columns named their units (docs/conventions.md, "CSV columns").
+    const LEGACY_CSV_AXES: Option<&'static [&'static str]> = Some(&["psi", "dpsi", "thetadot1"]);
 
     fn basin_grid(&self, dims: &[usize], max_steps: usize) -> Result<PaperGrid, ScenarioError> {
         let mut grid = PaperGrid::paper(dims[0], dims[1], dims[2]);
