@@ -22,7 +22,7 @@
 //! explicit Euler step of the correction, stable for `θ h < 2` on poles at `-θ`: `θ ≤ 2000 rad/s`
 //! at 1 kHz; [`RabbitHighGainParams::validate_at`]).
 
-use super::observability::RabbitMapEval;
+use super::observability::{RabbitMapEval, finite_or_fault};
 use super::smo::DEFAULT_PAIR;
 use crate::observer::common::positive;
 use crate::observer::generic::{fault_at, impact_estimate, predict};
@@ -168,25 +168,10 @@ impl StateObserver<Rabbit> for RabbitHighGain {
                 }
             }
         }
-        self.x_hat = if c == 0.0 {
-            pred
-        } else {
-            let dx = ev.solve(&dx_measured, dz_acc).ok_or_else(|| {
-                fault_at(
-                    "observability Jacobian singular with a non-zero correction",
-                    &pred,
-                )
-            })?;
-            pred + dx * c
-        };
+        self.x_hat = ev.corrected(&pred, &dx_measured, dz_acc, c)?;
         self.diag.det = Some(det);
         self.diag.correction_scale = c;
-        if !self.x_hat.iter().all(|v| v.is_finite()) {
-            return Err(ObserverFault {
-                cause: format!("non-finite estimate (det dPhi/dx = {det:e})"),
-            });
-        }
-        Ok(())
+        finite_or_fault(&self.x_hat, det)
     }
 
     fn impact(&mut self, torque: &Vector4<f64>, dt: f64) -> Result<RabbitState, ObserverFault> {

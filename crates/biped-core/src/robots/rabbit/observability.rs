@@ -27,7 +27,8 @@
 //! [`best_pair`] picks the pair whose smallest `|det|` over the step is largest
 //! (`docs/decisions.md`, RABBIT's estimators, gives the numbers).
 
-use crate::observer::generic::flow_with_jacobian;
+use crate::observer::ObserverFault;
+use crate::observer::generic::{fault_at, flow_with_jacobian};
 use crate::robots::rabbit::hzd::ZeroDynamics;
 use crate::robots::rabbit::{Rabbit, RabbitState};
 use nalgebra::{SMatrix, SVector, Vector4};
@@ -114,6 +115,40 @@ impl RabbitMapEval {
         dx[DPSI] = (rhs[0] * b22 - b12 * rhs[1]) / self.det;
         dx[PSI] = (b11 * rhs[1] - b21 * rhs[0]) / self.det;
         Some(dx)
+    }
+
+    /// The corrected estimate of RABBIT's observers on `Φ_ab` (observer 1 and the high-gain
+    /// observer): `pred + c [dΦ/dx]⁻¹ dz` ([`Self::solve`]) with the correction's scale `c`
+    /// (`min(1, |det|/D_min)`, Proposition 3); `pred` itself when `c = 0`. A singular block
+    /// with a non-zero correction is a fault.
+    pub fn corrected(
+        &self,
+        pred: &RabbitState,
+        dx_measured: &[f64; 8],
+        dz_acc: [f64; 2],
+        c: f64,
+    ) -> Result<RabbitState, ObserverFault> {
+        if c == 0.0 {
+            return Ok(*pred);
+        }
+        let dx = self.solve(dx_measured, dz_acc).ok_or_else(|| {
+            fault_at(
+                "observability Jacobian singular with a non-zero correction",
+                pred,
+            )
+        })?;
+        Ok(pred + dx * c)
+    }
+}
+
+/// The fault of an estimate that is not finite, with the map's determinant `det` there.
+pub fn finite_or_fault(x_hat: &RabbitState, det: f64) -> Result<(), ObserverFault> {
+    if x_hat.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(ObserverFault {
+            cause: format!("non-finite estimate (det dPhi/dx = {det:e})"),
+        })
     }
 }
 

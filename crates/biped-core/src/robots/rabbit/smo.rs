@@ -19,7 +19,7 @@
 //! multiplier in `[-1, 1]` that zeroes the predicted error is taken inside the boundary. At a
 //! sensed contact the estimate is predicted to it and crosses the impact map (eq. 25).
 
-use super::observability::RabbitMapEval;
+use super::observability::{RabbitMapEval, finite_or_fault};
 use crate::observer::common::{implicit_sign, positive, twisting_gain, twisting_pair};
 use crate::observer::generic::{fault_at, impact_estimate, predict};
 use crate::observer::{GainError, Measurement, ObserverDiagnostics, ObserverFault, StateObserver};
@@ -181,25 +181,10 @@ impl StateObserver<Rabbit> for RabbitSmo {
             let eq = pred[5 + j] - m.q_rel[j];
             dx_measured[4 + j] = -dt * p.lambda_angle * implicit_sign(eq, dt * c * p.lambda_angle);
         }
-        self.x_hat = if c == 0.0 {
-            pred
-        } else {
-            let dx = ev.solve(&dx_measured, dz_acc).ok_or_else(|| {
-                fault_at(
-                    "observability Jacobian singular with a non-zero correction",
-                    &pred,
-                )
-            })?;
-            pred + dx * c
-        };
+        self.x_hat = ev.corrected(&pred, &dx_measured, dz_acc, c)?;
         self.diag.det = Some(det);
         self.diag.correction_scale = c;
-        if !self.x_hat.iter().all(|v| v.is_finite()) {
-            return Err(ObserverFault {
-                cause: format!("non-finite estimate (det dPhi/dx = {det:e})"),
-            });
-        }
-        Ok(())
+        finite_or_fault(&self.x_hat, det)
     }
 
     fn impact(&mut self, torque: &Vector4<f64>, dt: f64) -> Result<RabbitState, ObserverFault> {
