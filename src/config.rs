@@ -29,7 +29,7 @@ pub use biped_core::scenario::AnyScenario;
 /// sensor benchmark): a bad-input error naming the scenario, the command and what RABBIT has.
 pub fn refuse_rabbit(sc: &RabbitScenario, command: &str) -> anyhow::Error {
     bad_input(format!(
-        "scenario `{}`: `{command}` is not implemented for rabbit: RABBIT has inspect, scenario, gait, simulate (true state or --observer {}), and return-map, poincare and basin on the true state",
+        "scenario `{}`: `{command}` is not implemented for rabbit: RABBIT has inspect, scenario, gait, benchmark, and simulate, return-map, poincare and basin on the true state or --observer {}",
         sc.name,
         <biped_core::scenario::RabbitObserverSettings as EstimatorSettings>::names().join(", ")
     ))
