@@ -218,6 +218,16 @@ fn rabbit_refuses_an_observer_it_lacks_and_bad_settings_by_name() {
             with("alpha = 0.9", "alpha = 1.5"),
             vec!["r.toml: [controller]", "`alpha` = 1.5", "(0, 1)"],
         ),
+        // The gait's own checks hold for every run, not only for `gait` (issue 22): a run
+        // derives the zero dynamics from them.
+        (
+            with("nodes = 60", "nodes = 0"),
+            vec!["`gait.nodes` = 0", "must be in [4, 10000]"],
+        ),
+        (
+            with("nodes = 60", "nodes = 10000000"),
+            vec!["`gait.nodes` = 10000000", "must be in [4, 10000]"],
+        ),
         (
             with("epsilon = 20.0", "epsilon = -2.0"),
             vec!["r.toml: [controller]", "`epsilon` = -2"],

@@ -904,6 +904,23 @@ impl RabbitScenario {
             });
         }
         self.model.validate()?;
+        if let Some(g) = &self.gait {
+            // The optimiser's own checks: every run derives the zero dynamics from them.
+            g.spec().validate().map_err(|e| {
+                ScenarioError::Model(ModelError::InvalidParameter {
+                    field: match e.field {
+                        "speed" => "gait.speed",
+                        "speed_tolerance" => "gait.speed_tolerance",
+                        "friction" => "gait.friction",
+                        "clearance" => "gait.clearance",
+                        "nodes" => "gait.nodes",
+                        other => other,
+                    },
+                    value: e.value,
+                    reason: e.reason,
+                })
+            })?;
+        }
         self.virtual_constraints()?;
         self.controller.validate()?;
         self.simulation.validate()?;

@@ -38,6 +38,70 @@ pub struct GaitSpec {
     pub max_evaluations: usize,
 }
 
+/// A gait setting refused by [`GaitSpec::validate`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct InvalidSetting {
+    /// The setting's name (`[gait]`'s key).
+    pub field: &'static str,
+    /// Its value.
+    pub value: f64,
+    /// Why it is refused.
+    pub reason: String,
+}
+
+impl From<InvalidSetting> for GaitError {
+    fn from(e: InvalidSetting) -> Self {
+        GaitError::InvalidSetting {
+            field: e.field,
+            value: e.value,
+            reason: e.reason,
+        }
+    }
+}
+
+/// The most phase nodes a gait may have (`[gait] nodes`).
+pub const MAX_NODES: usize = 10_000;
+
+impl GaitSpec {
+    /// Checks the settings, naming the one refused (the optimiser's and every scenario's
+    /// `[gait]`, which the zero dynamics are derived from at every run's start).
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
+        let bad = |field: &'static str, value: f64, reason: &str| {
+            Err(InvalidSetting {
+                field,
+                value,
+                reason: reason.into(),
+            })
+        };
+        if !(self.speed.is_finite() && self.speed > 0.0) {
+            return bad("speed", self.speed, "must be a finite speed > 0 (m/s)");
+        }
+        if !(self.speed_tolerance.is_finite() && self.speed_tolerance > 0.0) {
+            return bad(
+                "speed_tolerance",
+                self.speed_tolerance,
+                "must be finite and > 0",
+            );
+        }
+        if !(self.friction.is_finite() && self.friction > 0.0) {
+            return bad("friction", self.friction, "must be finite and > 0");
+        }
+        if !(self.clearance.is_finite() && self.clearance > 0.0) {
+            return bad("clearance", self.clearance, "must be finite and > 0 (m)");
+        }
+        if !(4..=MAX_NODES).contains(&self.nodes) {
+            return bad(
+                "nodes",
+                self.nodes as f64,
+                &format!(
+                    "must be in [4, {MAX_NODES}] (the phase nodes of the zero dynamics' quadrature and of the gait's constraints, derived again at every run's start)"
+                ),
+            );
+        }
+        Ok(())
+    }
+}
+
 impl Default for GaitSpec {
     /// 0.7 m/s (RABBIT's walking speed), ±1 mm/s, `μ = 0.6`, 3 cm clearance, 60 nodes, 20000
     /// evaluations. `μ` and the clearance are this project's choices, not from a source.
@@ -177,32 +241,7 @@ pub fn optimise(
     spec: &GaitSpec,
     initial: &[SVector<f64, 4>],
 ) -> Result<OptimisedGait, GaitError> {
-    let bad = |field: &'static str, value: f64, reason: &str| {
-        Err(GaitError::InvalidSetting {
-            field,
-            value,
-            reason: reason.into(),
-        })
-    };
-    if !(spec.speed.is_finite() && spec.speed > 0.0) {
-        return bad("speed", spec.speed, "must be a finite speed > 0 (m/s)");
-    }
-    if !(spec.speed_tolerance.is_finite() && spec.speed_tolerance > 0.0) {
-        return bad(
-            "speed_tolerance",
-            spec.speed_tolerance,
-            "must be finite and > 0",
-        );
-    }
-    if !(spec.friction.is_finite() && spec.friction > 0.0) {
-        return bad("friction", spec.friction, "must be finite and > 0");
-    }
-    if !(spec.clearance.is_finite() && spec.clearance > 0.0) {
-        return bad("clearance", spec.clearance, "must be finite and > 0 (m)");
-    }
-    if spec.nodes < 4 {
-        return bad("nodes", spec.nodes as f64, "must be >= 4");
-    }
+    spec.validate()?;
     let to_free = |x: &[f64]| -> Vec<SVector<f64, 4>> {
         x.chunks(4)
             .map(SVector::<f64, 4>::from_column_slice)
