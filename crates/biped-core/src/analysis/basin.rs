@@ -44,6 +44,34 @@ pub trait GridShape {
     }
 }
 
+/// A grid of `dims` values on each axis, whose ranges (and whatever else places a point) are
+/// the robot's own named fields `axes` (flattened into `basin.json`'s `grid`), with the steps
+/// walked from each point and the tolerance that judges them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AxesGrid<A> {
+    /// Values on each axis.
+    pub dims: Vec<usize>,
+    /// The axes' ranges, the robot's own fields.
+    #[serde(flatten)]
+    pub axes: A,
+    /// Steps walked from each point.
+    pub max_steps: usize,
+    /// A point has converged once `|θ̇1⁻ - θ̇1*|` stays below this (rad/s).
+    pub tolerance: f64,
+}
+
+impl<A> GridShape for AxesGrid<A> {
+    fn dims(&self) -> Vec<usize> {
+        self.dims.clone()
+    }
+    fn max_steps(&self) -> usize {
+        self.max_steps
+    }
+    fn tolerance(&self) -> f64 {
+        self.tolerance
+    }
+}
+
 /// A robot's scenario whose closed loop has a basin of attraction: the grid it sweeps and
 /// where each of the grid's points starts. Implemented in each robot's folder.
 pub trait BasinScenario: RobotScenario {

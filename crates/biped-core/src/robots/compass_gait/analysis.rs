@@ -1,7 +1,7 @@
 //! The passive compass gait's basin grid: the post-impact leg rates, the legs at the cycle's
 //! post-impact angles, around the cycle's own rates (an odd grid has the cycle at its centre).
 
-use crate::analysis::basin::{BasinScenario, GridShape, grid_values};
+use crate::analysis::basin::{AxesGrid, BasinScenario, grid_values};
 use crate::analysis::poincare::LambdaScenario;
 use crate::observer::registry::FeedbackPath;
 use crate::prepared::{Prepared, RobotScenario, ScenarioError};
@@ -22,34 +22,20 @@ pub const CYCLE_STEPS: usize = 60;
 /// The cycle is found once the last two steps' `θ̇_st⁻` agree within this (rad/s).
 pub const CYCLE_TOLERANCE: f64 = 1e-9;
 
-/// The grid over the post-impact `[θ̇_st, θ̇_sw]`.
+/// The ranges of the compass gait's grid over the post-impact `[θ̇_st, θ̇_sw]`, and the legs'
+/// angles every point starts at.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct CompassGrid {
-    /// Values on the axes `[θ̇_st, θ̇_sw]`.
-    pub dims: [usize; 2],
+pub struct CompassAxes {
     /// Range of the post-impact `θ̇_st` (rad/s).
     pub thetadot_stance: [f64; 2],
     /// Range of the post-impact `θ̇_sw` (rad/s).
     pub thetadot_swing: [f64; 2],
     /// The legs' angles `[θ_st, θ_sw]` at every point: the cycle's post-impact ones (rad).
     pub configuration: [f64; 2],
-    /// Steps walked from each point.
-    pub max_steps: usize,
-    /// A point has converged once `|θ̇_st⁻ - θ̇_st⁻*|` stays below this (rad/s).
-    pub tolerance: f64,
 }
 
-impl GridShape for CompassGrid {
-    fn dims(&self) -> Vec<usize> {
-        self.dims.to_vec()
-    }
-    fn max_steps(&self) -> usize {
-        self.max_steps
-    }
-    fn tolerance(&self) -> f64 {
-        self.tolerance
-    }
-}
+/// The compass gait's basin grid.
+pub type CompassGrid = AxesGrid<CompassAxes>;
 
 /// The period-one cycle the walk from the scenario's initial state settles on, if its last two
 /// steps agree within [`CYCLE_TOLERANCE`], with its pre- and post-impact states
@@ -92,10 +78,12 @@ impl BasinScenario for CompassGaitScenario {
         };
         let around = |c: f64, w: f64| [c - w, c + w];
         Ok(CompassGrid {
-            dims: [dims[0], dims[1]],
-            thetadot_stance: around(plus[0], STANCE_HALF_WIDTH),
-            thetadot_swing: around(plus[1], SWING_HALF_WIDTH),
-            configuration: [plus[2], plus[3]],
+            dims: dims.to_vec(),
+            axes: CompassAxes {
+                thetadot_stance: around(plus[0], STANCE_HALF_WIDTH),
+                thetadot_swing: around(plus[1], SWING_HALF_WIDTH),
+                configuration: [plus[2], plus[3]],
+            },
             max_steps,
             tolerance: 1e-6,
         })
@@ -104,7 +92,7 @@ impl BasinScenario for CompassGaitScenario {
     fn basin_coordinates(&self, grid: &CompassGrid, index: usize) -> Vec<f64> {
         grid_values(
             &grid.dims,
-            &[grid.thetadot_stance, grid.thetadot_swing],
+            &[grid.axes.thetadot_stance, grid.axes.thetadot_swing],
             index,
         )
     }
@@ -115,7 +103,8 @@ impl BasinScenario for CompassGaitScenario {
         index: usize,
     ) -> Result<(CompassState, CompassState), ScenarioError> {
         let v = p.scenario.basin_coordinates(grid, index);
-        let x = CompassState::new(v[0], v[1], grid.configuration[0], grid.configuration[1]);
+        let [st, sw] = grid.axes.configuration;
+        let x = CompassState::new(v[0], v[1], st, sw);
         Ok((x, x))
     }
 

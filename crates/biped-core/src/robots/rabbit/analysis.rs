@@ -5,7 +5,7 @@
 //! `θ̇⁻` stays. As on the three-link biped (Fig. 8), the offsets are the robot's, the estimate
 //! starts on the manifold: with an estimator the grid is over initial orientation errors.
 
-use crate::analysis::basin::{BasinScenario, GridShape, grid_values};
+use crate::analysis::basin::{AxesGrid, BasinScenario, grid_values};
 use crate::analysis::poincare::LambdaScenario;
 use crate::observer::registry::FeedbackPath;
 use crate::prepared::{Prepared, RobotScenario, ScenarioError};
@@ -13,44 +13,30 @@ use crate::robots::rabbit::RabbitState;
 use crate::scenario::RabbitScenario;
 use serde::{Deserialize, Serialize};
 
-/// The grid over `[Δψ, Δψ̇, θ̇⁻]`.
+/// The ranges of RABBIT's grid over `[Δψ, Δψ̇, θ̇⁻]`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct RabbitGrid {
-    /// Values on the axes `[Δψ, Δψ̇, θ̇⁻]`.
-    pub dims: [usize; 3],
+pub struct RabbitAxes {
     /// Range of `Δψ` (rad).
     pub dpsi_offset: [f64; 2],
     /// Range of `Δψ̇` (rad/s).
     pub dpsidot_offset: [f64; 2],
     /// Range of `θ̇⁻` (rad/s).
     pub thetadot_minus: [f64; 2],
-    /// Steps walked from each point.
-    pub max_steps: usize,
-    /// A point has converged once `|θ̇⁻ - θ̇⁻*|` stays below this (rad/s).
-    pub tolerance: f64,
 }
 
-impl RabbitGrid {
+/// RABBIT's basin grid.
+pub type RabbitGrid = AxesGrid<RabbitAxes>;
+
+impl AxesGrid<RabbitAxes> {
     /// `(Δψ, Δψ̇, θ̇⁻)` of point `index` (θ̇⁻ fastest).
     pub fn point(&self, index: usize) -> [f64; 3] {
+        let a = &self.axes;
         let v = grid_values(
             &self.dims,
-            &[self.dpsi_offset, self.dpsidot_offset, self.thetadot_minus],
+            &[a.dpsi_offset, a.dpsidot_offset, a.thetadot_minus],
             index,
         );
         [v[0], v[1], v[2]]
-    }
-}
-
-impl GridShape for RabbitGrid {
-    fn dims(&self) -> Vec<usize> {
-        self.dims.to_vec()
-    }
-    fn max_steps(&self) -> usize {
-        self.max_steps
-    }
-    fn tolerance(&self) -> f64 {
-        self.tolerance
     }
 }
 
@@ -84,10 +70,12 @@ impl BasinScenario for RabbitScenario {
 
     fn basin_grid(&self, dims: &[usize], max_steps: usize) -> Result<RabbitGrid, ScenarioError> {
         Ok(RabbitGrid {
-            dims: [dims[0], dims[1], dims[2]],
-            dpsi_offset: [-0.1, 0.1],
-            dpsidot_offset: [-0.5, 0.5],
-            thetadot_minus: [-3.0, -0.5],
+            dims: dims.to_vec(),
+            axes: RabbitAxes {
+                dpsi_offset: [-0.1, 0.1],
+                dpsidot_offset: [-0.5, 0.5],
+                thetadot_minus: [-3.0, -0.5],
+            },
             max_steps,
             tolerance: 1e-3,
         })
