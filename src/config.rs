@@ -547,7 +547,7 @@ pub fn refuse_unread_keys<S: biped_core::prepared::RobotScenario>(
                 }
             }
         }
-        if unread.len() > why.len() {
+        if !unread.is_empty() {
             why.push("it has no estimator, so nothing reads the sensor");
         }
     }

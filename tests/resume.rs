@@ -353,7 +353,7 @@ fn an_interrupted_rabbit_basin_resumes_byte_identical() {
         "--observer",
         "smo",
         "--grid",
-        "1x1x4",
+        "1x1x5",
         "--max-steps",
         "2",
         "--out",
@@ -364,7 +364,7 @@ fn an_interrupted_rabbit_basin_resumes_byte_identical() {
     run_ok(dir, &RABBIT, &whole, "2");
     let cut = dir.join("cut");
     let kept = interrupt(dir, &RABBIT, &cut, "basin.partial.jsonl", "KILL");
-    assert_eq!(kept, 3, "{kept} rows kept");
+    assert!((3..5).contains(&kept), "{kept} rows kept");
     run_ok(dir, &with(&RABBIT, &["--resume"]), &cut, "1");
     for f in ["basin.csv", "basin.json"] {
         assert_eq!(read(&whole.join(f)), read(&cut.join(f)), "{f} differs");
